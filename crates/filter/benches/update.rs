@@ -1,5 +1,7 @@
 //! Cost of one `SubgoalFilter::update` (motion, likelihood, estimate, resampling) for
-//! K in {100, 1000} particles and N in {1, 4, 8} subgoals, every subgoal observed.
+//! K in {100, 1000} particles and N in {1, 4, 8} subgoals, every subgoal observed, with
+//! the paper's model and with the service's default (regime switching, calibrated
+//! likelihood).
 
 #![allow(clippy::expect_used)]
 
@@ -9,13 +11,22 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use t2reward_filter::{FilterConfig, Observation, SubgoalFilter};
 
 fn update(c: &mut Criterion) {
-    let mut group = c.benchmark_group("filter_update");
+    for (model, base) in [
+        ("paper", FilterConfig::paper()),
+        ("default", FilterConfig::default()),
+    ] {
+        update_with(c, model, &base);
+    }
+}
+
+fn update_with(c: &mut Criterion, model: &str, base: &FilterConfig) {
+    let mut group = c.benchmark_group(format!("filter_update/{model}"));
     for k in [100, 1000] {
         for n in [1, 4, 8] {
             let config = FilterConfig {
                 particles: k,
                 seed: 42,
-                ..FilterConfig::default()
+                ..base.clone()
             };
             let h0: Vec<bool> = (0..n).map(|i| i % 2 == 0).collect();
             let mut filter = SubgoalFilter::new(&config, &h0).expect("valid configuration");

@@ -32,9 +32,44 @@ pub enum UnobservedMotion {
     Propagate,
 }
 
+/// How particles move from one frame to the next.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MotionModel {
+    /// Algorithm 1 exactly: constant velocity with Gaussian noise. A particle reaches
+    /// the other end of `[0, 1]` only by diffusion, so after a status change `h_hat`
+    /// needs several frames (3 to 8 with the paper's alpha and beta) to cross 0.5.
+    Paper,
+    /// Regime switching: the paper's motion, plus a fixed share (`switch_rate`) of each
+    /// observed subgoal's particles jumping to the other end of `[0, 1]` every frame.
+    /// The jumped particles are the hypothesis "the status just changed", ready to be
+    /// weighed, so a change is followed as soon as the evidence for it outweighs the
+    /// prior odds against it; a lone contradicting frame does not outweigh them.
+    #[default]
+    Switching,
+}
+
+/// How a subgoal's distances weigh a particle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LikelihoodModel {
+    /// The paper's Eq. (weight): `h d0 + (1 - h) d1 + epsilon`. Its likelihood ratio
+    /// `(d0 + epsilon) / (d1 + epsilon)` is unbounded: a target one pixel past a
+    /// region's edge already counts as strong evidence.
+    Paper,
+    /// The probability `p` that the frame shows the subgoal satisfied grows smoothly
+    /// with the margin `d0 - d1` (a logistic over `evidence_scale`) and is kept within
+    /// `[outlier_rate, 1 - outlier_rate]`: `h p + (1 - h)(1 - p)`. Evidence at a region's
+    /// edge is weak, and no single frame, however clear, is worth more than a ratio of
+    /// `(1 - outlier_rate) / outlier_rate`: a tracker's wrong box is always possible.
+    #[default]
+    Calibrated,
+}
+
 /// Settings of one episode's filter, reward and decision clock.
 ///
-/// `Default` gives the paper's values (Section 3.4): K = 100, alpha = 0.7, beta = 0.04.
+/// `Default` gives the service's model: the paper's K = 100 and alpha = 0.7
+/// (Section 3.4) with regime-switching motion, motion noise beta = 0.01, the calibrated
+/// likelihood and h0 settled on the first frame. [`FilterConfig::paper`] is
+/// Algorithm 1 exactly, with the paper's beta = 0.04.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FilterConfig {
     /// Number of particles K, in `1..=10_000`.
@@ -59,6 +94,30 @@ pub struct FilterConfig {
     pub subgoal_weights: Option<Vec<f64>>,
     /// What happens to the particles of a subgoal whose target was not detected.
     pub unobserved_motion: UnobservedMotion,
+    /// How particles move between frames.
+    pub motion: MotionModel,
+    /// How distances weigh particles.
+    pub likelihood: LikelihoodModel,
+    /// [`MotionModel::Switching`]: the share of an observed subgoal's particles that
+    /// jump to the other end each frame while its evidence is at rest, in `[0, 0.5]`.
+    pub switch_rate: f64,
+    /// [`MotionModel::Switching`]: the same share right after the subgoal's evidence
+    /// moved or its target was out of sight ([`crate::EvidenceActivity`]), in
+    /// `[0, 0.5]`.
+    pub moving_switch_rate: f64,
+    /// [`MotionModel::Switching`]: the change of `d0 - d1` between two frames, in image
+    /// diagonals, above which a subgoal's evidence counts as moving, finite and `>= 0`.
+    pub motion_threshold: f64,
+    /// [`LikelihoodModel::Calibrated`]: the margin `d0 - d1` (image diagonals) over
+    /// which the evidence goes from even to about 73 % sure, finite and `> 0`.
+    pub evidence_scale: f64,
+    /// [`LikelihoodModel::Calibrated`]: how sure one frame can be at most, as the
+    /// chance that it is wrong, in `(0, 0.5)`.
+    pub outlier_rate: f64,
+    /// [`MotionModel::Switching`]: the chance that a VLM yes/no answer of `h0` is
+    /// wrong, in `[0, 0.5)`. Settling ([`crate::SubgoalFilter::settle`]) weighs `h0`
+    /// against the first frame with this prior.
+    pub initial_status_error: f64,
     /// Seed of the episode's random number generator.
     pub seed: u64,
 }
@@ -66,6 +125,24 @@ pub struct FilterConfig {
 impl FilterConfig {
     /// Largest accepted number of particles.
     pub const MAX_PARTICLES: usize = 10_000;
+    /// The paper's motion noise beta (Section 3.4).
+    pub const PAPER_BETA: f64 = 0.04;
+    /// Default beta of the switching model: status changes come from the switch, so
+    /// the noise only needs to keep the cloud from collapsing, and less of it keeps
+    /// `h_hat` nearer 0 or 1 at rest (chosen on the tuning split, docs/benchmarks.md).
+    pub const DEFAULT_SWITCHING_BETA: f64 = 0.01;
+    /// Default `switch_rate` (chosen on the tuning split, docs/benchmarks.md).
+    pub const DEFAULT_SWITCH_RATE: f64 = 0.02;
+    /// Default `moving_switch_rate`.
+    pub const DEFAULT_MOVING_SWITCH_RATE: f64 = 0.3;
+    /// Default `motion_threshold`: 0.01 image diagonals, 8 pixels at 640 x 480.
+    pub const DEFAULT_MOTION_THRESHOLD: f64 = 0.01;
+    /// Default `evidence_scale`: 0.0025 image diagonals, 2 pixels at 640 x 480.
+    pub const DEFAULT_EVIDENCE_SCALE: f64 = 0.0025;
+    /// Default `outlier_rate`.
+    pub const DEFAULT_OUTLIER_RATE: f64 = 0.05;
+    /// Default `initial_status_error`: the VQA error the paper reports is about 20 %.
+    pub const DEFAULT_INITIAL_STATUS_ERROR: f64 = 0.2;
 
     /// Checks every setting for a filter over `n_subgoals` subgoals. The error names
     /// the first offending field and says what was expected.
@@ -112,6 +189,48 @@ impl FilterConfig {
                 self.completion_threshold,
             ));
         }
+        if !(0.0..=0.5).contains(&self.switch_rate) {
+            return Err(ConfigError::new(
+                ConfigField::SwitchRate,
+                "a number in [0, 0.5]",
+                self.switch_rate,
+            ));
+        }
+        if !(0.0..=0.5).contains(&self.moving_switch_rate) {
+            return Err(ConfigError::new(
+                ConfigField::MovingSwitchRate,
+                "a number in [0, 0.5]",
+                self.moving_switch_rate,
+            ));
+        }
+        if !(self.motion_threshold.is_finite() && self.motion_threshold >= 0.0) {
+            return Err(ConfigError::new(
+                ConfigField::MotionThreshold,
+                "a finite number >= 0",
+                self.motion_threshold,
+            ));
+        }
+        if !(self.evidence_scale.is_finite() && self.evidence_scale > 0.0) {
+            return Err(ConfigError::new(
+                ConfigField::EvidenceScale,
+                "a finite number > 0",
+                self.evidence_scale,
+            ));
+        }
+        if !(self.outlier_rate > 0.0 && self.outlier_rate < 0.5) {
+            return Err(ConfigError::new(
+                ConfigField::OutlierRate,
+                "a number in (0, 0.5)",
+                self.outlier_rate,
+            ));
+        }
+        if !(0.0..0.5).contains(&self.initial_status_error) {
+            return Err(ConfigError::new(
+                ConfigField::InitialStatusError,
+                "a number in [0, 0.5)",
+                self.initial_status_error,
+            ));
+        }
         if let Some(weights) = &self.subgoal_weights {
             if weights.len() != n_subgoals {
                 return Err(ConfigError::new(
@@ -145,18 +264,40 @@ impl FilterConfig {
     }
 }
 
+impl FilterConfig {
+    /// Algorithm 1 of the paper exactly (constant-velocity motion, the product of
+    /// `h d0 + (1 - h) d1 + epsilon`, `h0` taken as given), with the service's reward
+    /// mode, decision clock and handling of hidden targets.
+    pub fn paper() -> Self {
+        Self {
+            motion: MotionModel::Paper,
+            likelihood: LikelihoodModel::Paper,
+            beta: Self::PAPER_BETA,
+            ..Self::default()
+        }
+    }
+}
+
 impl Default for FilterConfig {
     fn default() -> Self {
         Self {
             particles: 100,
             alpha: 0.7,
-            beta: 0.04,
+            beta: Self::DEFAULT_SWITCHING_BETA,
             epsilon: 1e-3,
             completion_threshold: 0.5,
             decision_interval: 0,
             reward_mode: RewardMode::Signed,
             subgoal_weights: None,
             unobserved_motion: UnobservedMotion::Hold,
+            motion: MotionModel::Switching,
+            likelihood: LikelihoodModel::Calibrated,
+            switch_rate: Self::DEFAULT_SWITCH_RATE,
+            moving_switch_rate: Self::DEFAULT_MOVING_SWITCH_RATE,
+            motion_threshold: Self::DEFAULT_MOTION_THRESHOLD,
+            evidence_scale: Self::DEFAULT_EVIDENCE_SCALE,
+            outlier_rate: Self::DEFAULT_OUTLIER_RATE,
+            initial_status_error: Self::DEFAULT_INITIAL_STATUS_ERROR,
             seed: 0,
         }
     }
@@ -173,6 +314,12 @@ pub enum ConfigField {
     Epsilon,
     CompletionThreshold,
     SubgoalWeights,
+    SwitchRate,
+    MovingSwitchRate,
+    MotionThreshold,
+    EvidenceScale,
+    OutlierRate,
+    InitialStatusError,
 }
 
 impl ConfigField {
@@ -186,6 +333,12 @@ impl ConfigField {
             Self::Epsilon => "epsilon",
             Self::CompletionThreshold => "completion_threshold",
             Self::SubgoalWeights => "subgoal_weights",
+            Self::SwitchRate => "switch_rate",
+            Self::MovingSwitchRate => "moving_switch_rate",
+            Self::MotionThreshold => "motion_threshold",
+            Self::EvidenceScale => "evidence_scale",
+            Self::OutlierRate => "outlier_rate",
+            Self::InitialStatusError => "initial_status_error",
         }
     }
 }
@@ -230,9 +383,18 @@ mod tests {
     #[test]
     fn defaults_are_the_papers_values_and_valid() {
         let c = FilterConfig::default();
+        assert_eq!(c.motion, MotionModel::Switching);
+        assert_eq!(c.likelihood, LikelihoodModel::Calibrated);
+        let paper = FilterConfig::paper();
+        assert_eq!(
+            (paper.motion, paper.likelihood),
+            (MotionModel::Paper, LikelihoodModel::Paper)
+        );
+        assert_eq!(paper.validate(1), Ok(()));
         assert_eq!(c.particles, 100);
         assert_eq!(c.alpha, 0.7);
-        assert_eq!(c.beta, 0.04);
+        assert_eq!(c.beta, 0.01);
+        assert_eq!(paper.beta, 0.04);
         assert_eq!(c.epsilon, 1e-3);
         assert_eq!(c.completion_threshold, 0.5);
         assert_eq!(c.decision_interval, 0);
@@ -342,6 +504,62 @@ mod tests {
                     ..base.clone()
                 },
                 ConfigField::SubgoalWeights,
+            ),
+            (
+                FilterConfig {
+                    switch_rate: 0.6,
+                    ..base.clone()
+                },
+                ConfigField::SwitchRate,
+            ),
+            (
+                FilterConfig {
+                    switch_rate: f64::NAN,
+                    ..base.clone()
+                },
+                ConfigField::SwitchRate,
+            ),
+            (
+                FilterConfig {
+                    moving_switch_rate: 0.51,
+                    ..base.clone()
+                },
+                ConfigField::MovingSwitchRate,
+            ),
+            (
+                FilterConfig {
+                    motion_threshold: -1.0,
+                    ..base.clone()
+                },
+                ConfigField::MotionThreshold,
+            ),
+            (
+                FilterConfig {
+                    evidence_scale: 0.0,
+                    ..base.clone()
+                },
+                ConfigField::EvidenceScale,
+            ),
+            (
+                FilterConfig {
+                    outlier_rate: 0.5,
+                    ..base.clone()
+                },
+                ConfigField::OutlierRate,
+            ),
+            (
+                FilterConfig {
+                    outlier_rate: 0.0,
+                    ..base.clone()
+                },
+                ConfigField::OutlierRate,
+            ),
+            (
+                FilterConfig {
+                    initial_status_error: 0.5,
+                    ..base.clone()
+                },
+                ConfigField::InitialStatusError,
             ),
         ];
         for (config, field) in cases {

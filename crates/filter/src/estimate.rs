@@ -9,24 +9,29 @@ pub fn weighted_mean(particles: &Particles, weights: &[f64], h_hat: &mut [f64]) 
     debug_assert_eq!(weights.len(), particles.len());
     debug_assert_eq!(h_hat.len(), particles.subgoals());
     for (i, out) in h_hat.iter_mut().enumerate() {
-        let column = particles.current_column(i);
-        // Four running sums break the add-latency chain; the order is fixed, so the
-        // result is still the same bits on every run.
-        let mut lanes = [0.0_f64; 4];
-        let mut w_chunks = weights.chunks_exact(4);
-        let mut h_chunks = column.chunks_exact(4);
-        for (w, h) in (&mut w_chunks).zip(&mut h_chunks) {
-            for lane in 0..4 {
-                lanes[lane] += w[lane] * f64::from(h[lane]);
-            }
-        }
-        let mut sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
-        for (w, h) in w_chunks.remainder().iter().zip(h_chunks.remainder()) {
-            sum += w * f64::from(*h);
-        }
-        // Rounding may step a hair outside [0, 1] when every particle sits at an end.
-        *out = sum.clamp(0.0, 1.0);
+        *out = column_mean(particles.current_column(i), weights);
     }
+}
+
+/// The weighted mean of one subgoal's particle values, clamped to `[0, 1]`.
+pub fn column_mean(column: &[f32], weights: &[f64]) -> f64 {
+    debug_assert_eq!(weights.len(), column.len());
+    // Four running sums break the add-latency chain; the order is fixed, so the
+    // result is still the same bits on every run.
+    let mut lanes = [0.0_f64; 4];
+    let mut w_chunks = weights.chunks_exact(4);
+    let mut h_chunks = column.chunks_exact(4);
+    for (w, h) in (&mut w_chunks).zip(&mut h_chunks) {
+        for lane in 0..4 {
+            lanes[lane] += w[lane] * f64::from(h[lane]);
+        }
+    }
+    let mut sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+    for (w, h) in w_chunks.remainder().iter().zip(h_chunks.remainder()) {
+        sum += w * f64::from(*h);
+    }
+    // Rounding may step a hair outside [0, 1] when every particle sits at an end.
+    sum.clamp(0.0, 1.0)
 }
 
 #[cfg(test)]

@@ -3,28 +3,37 @@
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
-use crate::config::{ConfigError, ConfigField, FilterConfig, UnobservedMotion};
-use crate::estimate::weighted_mean;
-use crate::likelihood::ProductLikelihood;
-use crate::motion::{ConstantVelocityMotion, GaussianNoise};
-use crate::observation::{Observation, ObservationError};
+use crate::activity::EvidenceActivity;
+use crate::config::{ConfigError, ConfigField, FilterConfig, MotionModel, UnobservedMotion};
+use crate::estimate::{column_mean, weighted_mean};
+use crate::likelihood::Likelihood;
+use crate::motion::{ConstantVelocityMotion, GaussianNoise, RegimeSwitch};
+use crate::observation::{Observation, ObservationError, SubgoalDistances};
 use crate::particles::Particles;
 use crate::resampling::{SystematicResampler, WeightStatus, normalize_weights};
 use crate::subgoal_origin::SubgoalOrigin;
 
 /// Tracks the completion `h_hat` of N subgoals from per-frame distances.
 ///
-/// Each [`update`](Self::update) runs, in the paper's order: constant-velocity motion of
-/// every particle, the product likelihood, normalisation, `h_hat` as the weighted mean,
-/// and systematic resampling. All buffers are allocated in [`new`](Self::new), so an
-/// update allocates nothing. Randomness comes from one PCG-64 (MCG) generator seeded
-/// from the configuration: the same seed, `h0` and observations give bit-identical
-/// results.
+/// Each [`update`](Self::update) runs, in the paper's order: motion of every particle,
+/// the likelihood, normalisation, `h_hat` as the weighted mean, and systematic
+/// resampling. With [`FilterConfig::paper`] it is Algorithm 1 exactly: one product
+/// weight per particle over all subgoals. With [`MotionModel::Switching`] the motion
+/// adds a regime switch and each subgoal is weighed and resampled on its own. All
+/// buffers are allocated in [`new`](Self::new), so an update allocates nothing.
+/// Randomness comes from one PCG-64 (MCG) generator seeded from the configuration: the
+/// same seed, `h0` and observations give bit-identical results.
 #[derive(Debug, Clone)]
 pub struct SubgoalFilter {
     motion: ConstantVelocityMotion,
     noise: GaussianNoise,
-    likelihood: ProductLikelihood,
+    likelihood: Likelihood,
+    // The regime switch of a subgoal at rest and of one that has just been moving;
+    // `None` with the paper's motion.
+    switch: Option<(RegimeSwitch, RegimeSwitch)>,
+    activity: EvidenceActivity,
+    // Particles set to the other end of h0 when settling; 0 with the paper's motion.
+    settle_switch: RegimeSwitch,
     unobserved_motion: UnobservedMotion,
     particles: Particles,
     weights: Vec<f64>,
@@ -44,7 +53,19 @@ impl SubgoalFilter {
         Ok(Self {
             motion: ConstantVelocityMotion::new(config.alpha),
             noise: GaussianNoise::new(config.beta),
-            likelihood: ProductLikelihood::new(config.epsilon),
+            likelihood: Likelihood::from_config(config),
+            switch: match config.motion {
+                MotionModel::Paper => None,
+                MotionModel::Switching => Some((
+                    RegimeSwitch::new(config.switch_rate, k),
+                    RegimeSwitch::new(config.moving_switch_rate, k),
+                )),
+            },
+            activity: EvidenceActivity::new(config.motion_threshold, h0.len()),
+            settle_switch: match config.motion {
+                MotionModel::Paper => RegimeSwitch::new(0.0, k),
+                MotionModel::Switching => RegimeSwitch::new(config.initial_status_error, k),
+            },
             unobserved_motion: config.unobserved_motion,
             particles: Particles::new(k, &start),
             weights: vec![1.0 / k as f64; k],
@@ -59,20 +80,24 @@ impl SubgoalFilter {
     /// subgoal. The observation must have one entry per subgoal; if not, nothing
     /// changes.
     pub fn update(&mut self, observation: &Observation) -> Result<&[f64], ObservationError> {
-        let n = self.particles.subgoals();
-        if observation.len() != n {
-            return Err(ObservationError::LengthMismatch {
-                expected: n,
-                actual: observation.len(),
-            });
+        self.check_len(observation)?;
+        if self.switch.is_some() {
+            self.update_factored(observation);
+            self.activity.record(observation);
+        } else {
+            self.update_joint(observation);
         }
+        Ok(&self.h_hat)
+    }
+
+    /// Algorithm 1 as the paper states it: every subgoal moves, then one product
+    /// weight per particle, one estimate and one resampling for the whole state.
+    fn update_joint(&mut self, observation: &Observation) {
         for (i, entry) in observation.entries().iter().enumerate() {
             if entry.is_none() && self.unobserved_motion == UnobservedMotion::Hold {
                 continue;
             }
-            let (current, previous, draws) = self.particles.columns_and_scratch_mut(i);
-            self.noise.fill(&mut self.rng, draws);
-            self.motion.propagate(current, previous, draws);
+            self.move_subgoal(i);
         }
         self.likelihood
             .weigh(&self.particles, observation, &mut self.weights);
@@ -83,15 +108,127 @@ impl SubgoalFilter {
         let u: f64 = self.rng.random();
         let resampled = self.resampler.resample(&self.weights, u);
         self.particles.resample(resampled.indices);
+    }
+
+    /// The switching model treats the subgoals as independent: each observed subgoal
+    /// moves, switches, is weighed by its own factor and resampled on its own. With
+    /// one joint weight, a subgoal with clear evidence would carry the particles of
+    /// the others with it, and their estimates would drift whenever a switched
+    /// particle happened to sit in a heavily weighted row.
+    fn update_factored(&mut self, observation: &Observation) {
+        let mut degenerate = false;
+        for (i, entry) in observation.entries().iter().enumerate() {
+            match entry {
+                None if self.unobserved_motion == UnobservedMotion::Hold => {}
+                None => {
+                    self.move_subgoal(i);
+                    let column = self.particles.current_column(i);
+                    let sum: f64 = column.iter().map(|&h| f64::from(h)).sum();
+                    self.h_hat[i] = (sum / column.len() as f64).clamp(0.0, 1.0);
+                }
+                Some(d) => {
+                    self.move_subgoal(i);
+                    // A hidden target is no evidence of a change: only observed
+                    // subgoals switch, more of them right after their evidence moved.
+                    if let Some((at_rest, moving)) = self.switch {
+                        let switch = if self.activity.moving(i) {
+                            moving
+                        } else {
+                            at_rest
+                        };
+                        let (current, previous, _) = self.particles.columns_and_scratch_mut(i);
+                        switch.apply(current, previous, self.rng.random());
+                    }
+                    degenerate |= self.observe_subgoal(i, *d);
+                }
+            }
+        }
+        self.degenerate_weights += u64::from(degenerate);
+    }
+
+    /// Constant-velocity motion with Gaussian noise for subgoal `i`'s particles.
+    fn move_subgoal(&mut self, i: usize) {
+        let (current, previous, draws) = self.particles.columns_and_scratch_mut(i);
+        self.noise.fill(&mut self.rng, draws);
+        self.motion.propagate(current, previous, draws);
+    }
+
+    /// Weighs subgoal `i`'s particles by its factor alone, takes the estimate and
+    /// resamples that column. Returns whether the weights were degenerate.
+    fn observe_subgoal(&mut self, i: usize, d: SubgoalDistances) -> bool {
+        self.likelihood
+            .weigh_subgoal(self.particles.current_column(i), d, &mut self.weights);
+        let degenerate = normalize_weights(&mut self.weights) == WeightStatus::Degenerate;
+        self.h_hat[i] = column_mean(self.particles.current_column(i), &self.weights);
+        let u: f64 = self.rng.random();
+        let resampled = self.resampler.resample(&self.weights, u);
+        self.particles.resample_column(i, resampled.indices);
+        degenerate
+    }
+
+    fn check_len(&self, observation: &Observation) -> Result<(), ObservationError> {
+        let n = self.particles.subgoals();
+        if observation.len() != n {
+            return Err(ObservationError::LengthMismatch {
+                expected: n,
+                actual: observation.len(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Weighs `h0` against the first frame (OpenEpisode's detections) before anything
+    /// has moved: with [`MotionModel::Switching`], a share `initial_status_error` of
+    /// each observed subgoal's particles is set to the opposite of `h0`, the frame
+    /// weighs them, and the estimate and particles become the posterior; then the
+    /// frame is applied [`SETTLE_FRAMES`](Self::SETTLE_FRAMES) - 1 more times, as if
+    /// the scene had stood still that long, so the estimate starts where streaming
+    /// that scene would keep it and the first reward measures only what changed. A
+    /// wrong VQA answer is overturned when the frame is clear enough to outweigh the
+    /// prior odds `(1 - e) / e`; a frame at a region's edge leaves `h0`. With the
+    /// paper's motion nothing changes: Algorithm 1 takes `h0` as given.
+    pub fn settle(&mut self, observation: &Observation) -> Result<&[f64], ObservationError> {
+        self.check_len(observation)?;
+        if self.switch.is_none() {
+            return Ok(&self.h_hat);
+        }
+        let mut degenerate = false;
+        for (i, entry) in observation.entries().iter().enumerate() {
+            if let Some(d) = entry {
+                let (current, previous, _) = self.particles.columns_and_scratch_mut(i);
+                self.settle_switch
+                    .apply(current, previous, self.rng.random());
+                degenerate |= self.observe_subgoal(i, *d);
+            }
+        }
+        self.degenerate_weights += u64::from(degenerate);
+        self.activity.settle(observation);
+        for _ in 1..Self::SETTLE_FRAMES {
+            self.update(observation)?;
+        }
+        // The first action follows.
+        self.activity.start_action();
         Ok(&self.h_hat)
     }
+
+    /// Tells the motion model that an action starts with the next frame (the tracker
+    /// calls it after each decision): status changes become likely. No effect with the
+    /// paper's motion.
+    pub fn start_action(&mut self) {
+        self.activity.start_action();
+    }
+
+    /// How many times [`settle`](Self::settle) applies the first frame.
+    pub const SETTLE_FRAMES: usize = 8;
 
     /// The current estimate, one value per subgoal.
     pub fn h_hat(&self) -> &[f64] {
         &self.h_hat
     }
 
-    /// The normalised particle weights of the last update (before resampling).
+    /// The normalised particle weights of the last update (before resampling). With
+    /// the switching model, whose subgoals are weighed one by one, they are the last
+    /// observed subgoal's.
     pub fn weights(&self) -> &[f64] {
         &self.weights
     }
@@ -121,6 +258,7 @@ impl SubgoalFilter {
             .remap(origins)
             .ok_or_else(|| origins_error(origins, self.subgoals()))?;
         self.h_hat = remap_values(origins, &self.h_hat)?;
+        self.activity = self.activity.remap(origins);
         self.particles = particles;
         Ok(())
     }
@@ -178,7 +316,7 @@ mod tests {
         FilterConfig {
             particles,
             seed,
-            ..FilterConfig::default()
+            ..FilterConfig::paper()
         }
     }
 

@@ -36,6 +36,7 @@
 
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
+pub mod activity;
 pub mod config;
 pub mod decision;
 pub mod estimate;
@@ -49,11 +50,15 @@ pub mod reward;
 pub mod subgoal_origin;
 pub mod tracker;
 
-pub use config::{ConfigError, ConfigField, FilterConfig, RewardMode, UnobservedMotion};
+pub use activity::EvidenceActivity;
+pub use config::{
+    ConfigError, ConfigField, FilterConfig, LikelihoodModel, MotionModel, RewardMode,
+    UnobservedMotion,
+};
 pub use decision::DecisionClock;
 pub use filter::SubgoalFilter;
-pub use likelihood::ProductLikelihood;
-pub use motion::{ConstantVelocityMotion, GaussianNoise};
+pub use likelihood::{CalibratedLikelihood, Likelihood, ProductLikelihood};
+pub use motion::{ConstantVelocityMotion, GaussianNoise, RegimeSwitch};
 pub use observation::{Observation, ObservationError, SubgoalDistances};
 pub use particles::Particles;
 pub use resampling::{Resampled, SystematicResampler, WeightStatus, normalize_weights};

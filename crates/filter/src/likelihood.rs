@@ -1,7 +1,107 @@
-//! The observation likelihood: the paper's product weight, Eq. (weight).
+//! The observation likelihood: the paper's product weight, Eq. (weight), and the
+//! calibrated factor this crate offers beside it ([`crate::LikelihoodModel`]).
 
+use crate::config::{FilterConfig, LikelihoodModel};
 use crate::observation::{Observation, SubgoalDistances};
 use crate::particles::Particles;
+
+/// The weight of a particle: a product over the observed subgoals of a factor that is
+/// linear in the particle's value, `offset + slope * h`. Only the factor differs
+/// between the models, so the per-particle loop is shared.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Likelihood {
+    Paper(ProductLikelihood),
+    Calibrated(CalibratedLikelihood),
+}
+
+impl Likelihood {
+    pub fn from_config(config: &FilterConfig) -> Self {
+        match config.likelihood {
+            LikelihoodModel::Paper => Self::Paper(ProductLikelihood::new(config.epsilon)),
+            LikelihoodModel::Calibrated => Self::Calibrated(CalibratedLikelihood::new(
+                config.evidence_scale,
+                config.outlier_rate,
+            )),
+        }
+    }
+
+    #[inline]
+    fn line(&self, d: SubgoalDistances) -> (f64, f64) {
+        match self {
+            Self::Paper(paper) => paper.line(d),
+            Self::Calibrated(calibrated) => calibrated.line(d),
+        }
+    }
+
+    /// One subgoal's factor for a particle whose value is `h`.
+    pub fn factor(&self, h: f64, d: SubgoalDistances) -> f64 {
+        let (offset, slope) = self.line(d);
+        offset + slope * h
+    }
+
+    /// Writes the unnormalised weight of every particle into `weights` (length K).
+    /// `observation` must have one entry per subgoal of `particles`; a subgoal whose
+    /// target was not detected contributes no factor.
+    pub fn weigh(&self, particles: &Particles, observation: &Observation, weights: &mut [f64]) {
+        debug_assert_eq!(weights.len(), particles.len());
+        debug_assert_eq!(observation.len(), particles.subgoals());
+        weights.fill(1.0);
+        for (i, entry) in observation.entries().iter().enumerate() {
+            let Some(d) = entry else { continue };
+            let (offset, slope) = self.line(*d);
+            for (w, &h) in weights.iter_mut().zip(particles.current_column(i)) {
+                *w *= offset + slope * f64::from(h);
+            }
+        }
+    }
+
+    /// Writes one subgoal's factor for every particle into `weights`, the weights of
+    /// a filter whose subgoals are independent.
+    pub fn weigh_subgoal(&self, column: &[f32], d: SubgoalDistances, weights: &mut [f64]) {
+        debug_assert_eq!(weights.len(), column.len());
+        let (offset, slope) = self.line(d);
+        for (w, &h) in weights.iter_mut().zip(column) {
+            *w = offset + slope * f64::from(h);
+        }
+    }
+}
+
+/// `h p + (1 - h)(1 - p)` with `p = clamp(logistic((d0 - d1) / scale), rho, 1 - rho)`:
+/// the chance that the frame shows the subgoal satisfied, from how far inside one
+/// region and outside the other the target is.
+///
+/// `d1 < d0` (what per-frame geometry calls satisfied) is `p > 1/2`, so the two agree
+/// on the side; they differ in how much one frame counts. At a region's edge, where
+/// box jitter decides the side, `p` is near 1/2 and the filter keeps its state; deep
+/// inside, `p` reaches `1 - rho`, and one frame moves the odds by at most
+/// `(1 - rho) / rho`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CalibratedLikelihood {
+    inv_scale: f64,
+    floor: f64,
+}
+
+impl CalibratedLikelihood {
+    pub fn new(scale: f64, outlier_rate: f64) -> Self {
+        Self {
+            inv_scale: scale.recip(),
+            floor: outlier_rate,
+        }
+    }
+
+    /// The chance `p` that a frame with these distances shows the subgoal satisfied.
+    pub fn satisfied_probability(&self, d: SubgoalDistances) -> f64 {
+        let margin = (d.d0 - d.d1) * self.inv_scale;
+        let p = 1.0 / (1.0 + (-margin).exp());
+        p.clamp(self.floor, 1.0 - self.floor)
+    }
+
+    #[inline]
+    fn line(&self, d: SubgoalDistances) -> (f64, f64) {
+        let p = self.satisfied_probability(d);
+        (1.0 - p, 2.0 * p - 1.0)
+    }
+}
 
 /// `w_k = prod_i (h_i^k d0_i + (1 - h_i^k) d1_i + epsilon)` over the subgoals observed
 /// in the frame; a subgoal whose target was not detected contributes no factor.
@@ -41,23 +141,8 @@ impl ProductLikelihood {
     /// The factor as `offset + slope * h`: `h d0 + (1 - h) d1 + eps` rearranged, so the
     /// per-particle work is one multiply-add.
     #[inline]
-    fn line(&self, d: SubgoalDistances) -> (f64, f64) {
+    pub(crate) fn line(&self, d: SubgoalDistances) -> (f64, f64) {
         (d.d1 + self.epsilon, d.d0 - d.d1)
-    }
-
-    /// Writes the unnormalised weight of every particle into `weights` (length K).
-    /// `observation` must have one entry per subgoal of `particles`.
-    pub fn weigh(&self, particles: &Particles, observation: &Observation, weights: &mut [f64]) {
-        debug_assert_eq!(weights.len(), particles.len());
-        debug_assert_eq!(observation.len(), particles.subgoals());
-        weights.fill(1.0);
-        for (i, entry) in observation.entries().iter().enumerate() {
-            let Some(d) = entry else { continue };
-            let (offset, slope) = self.line(*d);
-            for (w, &h) in weights.iter_mut().zip(particles.current_column(i)) {
-                *w *= offset + slope * f64::from(h);
-            }
-        }
     }
 }
 
@@ -82,7 +167,7 @@ mod tests {
 
     #[test]
     fn weight_multiplies_observed_factors_and_skips_unobserved() {
-        let lik = ProductLikelihood::new(1e-3);
+        let lik = Likelihood::Paper(ProductLikelihood::new(1e-3));
         let mut particles = Particles::new(2, &[0.25, 1.0, 0.5]);
         // Second particle: h = (0, 0, 0.5).
         particles.columns_mut(0).0[1] = 0.0;
@@ -101,7 +186,7 @@ mod tests {
 
     #[test]
     fn zero_distance_does_not_erase_a_particle() {
-        let lik = ProductLikelihood::new(1e-3);
+        let lik = Likelihood::Paper(ProductLikelihood::new(1e-3));
         let particles = Particles::new(1, &[0.0]);
         let mut obs = Observation::new(1);
         obs.set(0, 0.9, 0.0).unwrap();
@@ -112,10 +197,41 @@ mod tests {
 
     #[test]
     fn nothing_observed_weighs_every_particle_one() {
-        let lik = ProductLikelihood::new(1e-3);
+        let lik = Likelihood::Calibrated(CalibratedLikelihood::new(0.01, 0.05));
         let particles = Particles::new(3, &[0.3, 0.9]);
         let mut w = [0.0; 3];
         lik.weigh(&particles, &Observation::new(2), &mut w);
         assert_eq!(w, [1.0; 3]);
+    }
+
+    #[test]
+    fn calibrated_evidence_is_even_at_the_edge_and_bounded_deep_inside() {
+        let lik = CalibratedLikelihood::new(0.01, 0.05);
+        let at_edge = SubgoalDistances { d0: 0.001, d1: 0.0 };
+        let p = lik.satisfied_probability(at_edge);
+        assert!((p - 0.525).abs() < 1e-3, "{p}");
+        let one_scale = SubgoalDistances { d0: 0.01, d1: 0.0 };
+        assert!(close(
+            lik.satisfied_probability(one_scale),
+            1.0 / (1.0 + (-1.0_f64).exp())
+        ));
+        let deep = SubgoalDistances { d0: 0.3, d1: 0.0 };
+        assert_eq!(lik.satisfied_probability(deep), 0.95);
+        let far_out = SubgoalDistances { d0: 0.0, d1: 0.3 };
+        assert!(close(lik.satisfied_probability(far_out), 0.05));
+        // The factor: h p + (1 - h)(1 - p); the ratio between the ends is p / (1 - p).
+        let wrapped = Likelihood::Calibrated(lik);
+        assert!(close(wrapped.factor(1.0, deep), 0.95));
+        assert!(close(wrapped.factor(0.0, deep), 0.05));
+        assert!(close(wrapped.factor(0.5, deep), 0.5));
+    }
+
+    #[test]
+    fn calibrated_and_geometry_agree_on_the_side() {
+        let lik = CalibratedLikelihood::new(0.02, 0.1);
+        for (d0, d1) in [(0.2, 0.1), (0.0, 0.05), (0.3, 0.0), (0.01, 0.011)] {
+            let p = lik.satisfied_probability(SubgoalDistances { d0, d1 });
+            assert_eq!(p > 0.5, d1 < d0, "d0 {d0} d1 {d1} p {p}");
+        }
     }
 }

@@ -102,6 +102,23 @@ impl Particles {
         std::mem::swap(&mut self.previous, &mut self.spare);
     }
 
+    /// Replaces subgoal `i`'s value in particle k by its value in particle
+    /// `indices[k]`, current and previous together; the other subgoals keep theirs.
+    /// This is resampling for a filter whose subgoals are independent: each column is
+    /// resampled by its own weights.
+    pub fn resample_column(&mut self, i: usize, indices: &[usize]) {
+        debug_assert_eq!(indices.len(), self.len());
+        let k = self.len();
+        let scratch = &mut self.spare.as_mut_slice()[i * k..(i + 1) * k];
+        for matrix in [&mut self.current, &mut self.previous] {
+            let values = &mut matrix.as_mut_slice()[i * k..(i + 1) * k];
+            for (&index, out) in indices.iter().zip(scratch.iter_mut()) {
+                *out = values[index];
+            }
+            values.copy_from_slice(scratch);
+        }
+    }
+
     /// The particle set of a revised plan: column j copies column `i` for
     /// [`SubgoalOrigin::Keep`]`(i)`, or starts at the fresh status with zero velocity.
     /// `None` when a kept index is out of range.
@@ -191,6 +208,22 @@ mod tests {
         assert_eq!(p.current_column(1), &[21.0, 21.0, 1.0]);
         assert_eq!(p.previous[(0, 1)], 121.0);
         assert_eq!(p.previous[(2, 0)], 100.0);
+    }
+
+    #[test]
+    fn column_resampling_moves_one_subgoal_and_its_velocity() {
+        let mut p = Particles::new(3, &[0.0, 0.0]);
+        for k in 0..3 {
+            for i in 0..2 {
+                p.current[(k, i)] = (10 * k + i) as f32;
+                p.previous[(k, i)] = (100 + 10 * k + i) as f32;
+            }
+        }
+        p.resample_column(1, &[2, 0, 0]);
+        assert_eq!(p.current_column(1), &[21.0, 1.0, 1.0]);
+        assert_eq!(p.previous[(0, 1)], 121.0);
+        assert_eq!(p.current_column(0), &[0.0, 10.0, 20.0]);
+        assert_eq!(p.previous[(2, 0)], 120.0);
     }
 
     #[test]

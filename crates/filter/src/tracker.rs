@@ -72,6 +72,17 @@ impl EpisodeTracker {
         })
     }
 
+    /// Settles `h0` on the episode's first frame (see [`SubgoalFilter::settle`]) and
+    /// makes the settled estimate the baseline of the first reward, so no reward pays
+    /// for correcting the VLM's initial answers. Not counted as a frame. Call it before
+    /// the first [`step`](Self::step); a wrongly sized observation changes nothing.
+    pub fn settle(&mut self, observation: &Observation) -> Result<&[f64], ObservationError> {
+        self.filter.settle(observation)?;
+        self.baseline.copy_from_slice(self.filter.h_hat());
+        self.counters.degenerate_weights = self.filter.degenerate_weights();
+        Ok(self.filter.h_hat())
+    }
+
     /// Applies one frame. `decision_flag` is the client's request for a reward at this
     /// frame; see [`DecisionClock`] for frames without flags. Returns the decision when
     /// this frame is one. A wrongly sized observation is rejected and changes nothing.
@@ -87,6 +98,8 @@ impl EpisodeTracker {
         if !self.clock.tick(decision_flag) {
             return Ok(None);
         }
+        // The agent acts after each decision.
+        self.filter.start_action();
         let h_hat = self.filter.h_hat();
         for ((delta, baseline), &h) in self.delta.iter_mut().zip(&mut self.baseline).zip(h_hat) {
             *delta = h - *baseline;

@@ -1,6 +1,7 @@
-//! The filter's behaviour over whole episodes: evidence of a satisfied subgoal raises
-//! its h_hat, a hidden target leaves it steady, undoing a subgoal is punished in
-//! `signed` mode and paid in the paper's `abs` mode.
+//! The paper model's behaviour over whole episodes: evidence of a satisfied subgoal
+//! raises its h_hat, a hidden target leaves it steady, undoing a subgoal is punished in
+//! `signed` mode and paid in the paper's `abs` mode. `decision_step.rs` has the
+//! service's default model.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -17,7 +18,7 @@ const SEEDS: std::ops::Range<u64> = 0..20;
 fn config(seed: u64) -> FilterConfig {
     FilterConfig {
         seed,
-        ..FilterConfig::default()
+        ..FilterConfig::paper()
     }
 }
 

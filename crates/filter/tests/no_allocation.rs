@@ -40,15 +40,17 @@ fn main() {
 
 fn frames_allocate_nothing_once_the_episode_is_open() {
     let mut trackers = Vec::new();
-    for (motion, particles) in [
-        (UnobservedMotion::Hold, 100),
-        (UnobservedMotion::Propagate, 1000),
+    for (base, motion, particles) in [
+        (FilterConfig::paper(), UnobservedMotion::Hold, 100),
+        (FilterConfig::paper(), UnobservedMotion::Propagate, 1000),
+        (FilterConfig::default(), UnobservedMotion::Hold, 100),
+        (FilterConfig::default(), UnobservedMotion::Propagate, 1000),
     ] {
         let config = FilterConfig {
             particles,
             unobserved_motion: motion,
             decision_interval: 3,
-            ..FilterConfig::default()
+            ..base
         };
         let n = 4;
         let tracker = EpisodeTracker::new(config, &[true, false, false, true]).unwrap();
@@ -57,6 +59,9 @@ fn frames_allocate_nothing_once_the_episode_is_open() {
     let region = Region::new(GLOBAL);
     let mut sum = 0.0;
     for (tracker, obs) in &mut trackers {
+        obs.clear();
+        obs.set(0, 0.3, 0.0).unwrap();
+        sum += tracker.settle(obs).unwrap()[0];
         sum += run(tracker, obs, 500);
     }
     let change = region.change();
@@ -66,7 +71,10 @@ fn frames_allocate_nothing_once_the_episode_is_open() {
         let counters = tracker.counters();
         assert_eq!(counters.frames, 500);
         assert!(counters.decisions > 70);
-        assert!(counters.degenerate_weights > 0);
+        // Only the paper's unbounded factors can overflow to degenerate weights.
+        if tracker.config().motion == t2reward_filter::MotionModel::Paper {
+            assert!(counters.degenerate_weights > 0);
+        }
         assert!(counters.unobserved > 0);
     }
     assert_eq!(

@@ -76,7 +76,7 @@ fn paper(seed: u64, reward_mode: RewardMode, unobserved_motion: UnobservedMotion
         seed,
         reward_mode,
         unobserved_motion,
-        ..FilterConfig::default()
+        ..FilterConfig::paper()
     }
 }
 

@@ -41,16 +41,21 @@ fn config() -> impl Strategy<Value = FilterConfig> {
             Just(UnobservedMotion::Hold),
             Just(UnobservedMotion::Propagate)
         ],
+        prop_oneof![Just(FilterConfig::paper()), Just(FilterConfig::default())],
+        0.0..=0.5_f64,
     )
         .prop_map(
-            |(particles, alpha, beta, epsilon, seed, unobserved_motion)| FilterConfig {
-                particles,
-                alpha,
-                beta,
-                epsilon,
-                seed,
-                unobserved_motion,
-                ..FilterConfig::default()
+            |(particles, alpha, beta, epsilon, seed, unobserved_motion, base, switch_rate)| {
+                FilterConfig {
+                    particles,
+                    alpha,
+                    beta,
+                    epsilon,
+                    seed,
+                    unobserved_motion,
+                    switch_rate,
+                    ..base
+                }
             },
         )
 }
