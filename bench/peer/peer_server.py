@@ -55,6 +55,8 @@ def _filter_config(settings: pb.FilterSettings, n_subgoals: int) -> FilterConfig
     def given(name, default):
         return getattr(settings, name) if settings.HasField(name) else default
 
+    if settings.motion == pb.MOTION_MODEL_SWITCHING or settings.likelihood == pb.LIKELIHOOD_MODEL_CALIBRATED:
+        raise RequestError("filter", "this peer implements Algorithm 1 only: motion and likelihood must be paper")
     defaults = FilterConfig()
     config = FilterConfig(
         particles=given("particles", defaults.particles),

@@ -111,10 +111,14 @@ class Client:
 
         ``image`` is an HxWx3 uint8 array (sent as PNG) or PNG/JPEG bytes; it may be
         None only with a full ``plan`` override and ``image_size=(width, height)``.
-        ``detections`` are the first frame's boxes. Keyword options named like
-        FilterSettings fields (``particles``, ``alpha``, ``beta``, ``seed``,
-        ``decision_interval``, ``reward_mode`` ("signed"/"abs"), ``subgoal_weights``,
-        ``completion_threshold``, ``epsilon``, ``trace_length``) set the filter."""
+        ``detections`` are the first frame's boxes; with the default switching filter
+        the VLM's h0 is settled on them, and the first reward counts from the settled
+        estimate. Keyword options named like FilterSettings fields (``particles``,
+        ``alpha``, ``beta``, ``seed``, ``decision_interval``, ``reward_mode``
+        ("signed"/"abs"), ``motion`` ("switching"/"paper"), ``likelihood``,
+        ``switch_rate``, ``subgoal_weights``, ``completion_threshold``, ``epsilon``,
+        ``trace_length``, ...) set the filter; ``motion="paper"`` is the paper's
+        Algorithm 1."""
         request = pb.OpenEpisodeRequest(
             task=task,
             initial_detections=[convert.to_detection(d) for d in detections or ()],

@@ -46,7 +46,8 @@ def open_request(seed: int, motion=pb.UNOBSERVED_MOTION_HOLD) -> pb.OpenEpisodeR
         task="Place the cubes into the matching colored bowls",
         image_size=pb.ImageSize(width=640, height=480),
         initial_detections=list(frames()[0].detections),
-        filter=pb.FilterSettings(seed=seed, unobserved_motion=motion),
+        # The numpy peer is Algorithm 1, so the server runs the paper's model too.
+        filter=pb.FilterSettings(seed=seed, unobserved_motion=motion, motion=pb.MOTION_MODEL_PAPER),
         plan=pb.PlanOverrides(
             objects=["red cube", "blue cube", "red bowl", "blue bowl"],
             subgoals=subgoals,

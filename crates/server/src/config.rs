@@ -26,6 +26,7 @@ const ENV_KEYS: &[&str] = &[
     "episodes",
     "shutdown",
     "vlm",
+    "filter",
 ];
 
 /// Everything `t2reward serve` needs.
@@ -50,6 +51,51 @@ pub struct Config {
     pub auth: AuthSettings,
     /// TLS for the gRPC port (off without a certificate).
     pub tls: TlsSettings,
+    /// The filter model of episodes whose request does not choose one.
+    pub filter: FilterDefaults,
+}
+
+/// `[filter]`: what an episode's filter is when its request leaves it open. Every
+/// other setting has its default in `t2reward_filter::FilterConfig` and is chosen per
+/// episode in `FilterSettings`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FilterDefaults {
+    /// `switching` (regime-switching motion, calibrated likelihood, h0 settled on the
+    /// first frame) or `paper` (Algorithm 1 exactly).
+    #[serde(with = "motion_name")]
+    pub motion: t2reward_filter::MotionModel,
+}
+
+impl Default for FilterDefaults {
+    fn default() -> Self {
+        Self {
+            motion: t2reward_filter::MotionModel::Switching,
+        }
+    }
+}
+
+/// `MotionModel` as its lower-case name in TOML and the environment.
+mod motion_name {
+    use serde::{Deserialize, Deserializer, Serializer, de::Error};
+    use t2reward_filter::MotionModel;
+
+    pub fn serialize<S: Serializer>(motion: &MotionModel, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(match motion {
+            MotionModel::Paper => "paper",
+            MotionModel::Switching => "switching",
+        })
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<MotionModel, D::Error> {
+        match String::deserialize(d)?.to_ascii_lowercase().as_str() {
+            "paper" => Ok(MotionModel::Paper),
+            "switching" => Ok(MotionModel::Switching),
+            other => Err(D::Error::custom(format!(
+                "unknown motion model {other:?}: expected \"switching\" or \"paper\""
+            ))),
+        }
+    }
 }
 
 /// `[tls]`: PEM files for serving gRPC over TLS, optionally requiring client
@@ -74,6 +120,7 @@ impl Default for Config {
             limits: Limits::default(),
             auth: AuthSettings::default(),
             tls: TlsSettings::default(),
+            filter: FilterDefaults::default(),
         }
     }
 }
@@ -348,6 +395,43 @@ mod tests {
             )
             .unwrap_err();
             assert!(err.to_string().contains("episodes.max_open"), "{err}");
+            Ok(())
+        });
+    }
+
+    #[test]
+    fn the_filter_model_is_switching_by_default_and_paper_from_file_or_env() {
+        figment::Jail::expect_with(|jail| {
+            let none = Env::prefixed("T2RFNONE_");
+            let config = Config::load_with_env(None, &FlagOverrides::default(), none).unwrap();
+            assert_eq!(
+                config.filter.motion,
+                t2reward_filter::MotionModel::Switching
+            );
+
+            jail.create_file("paper.toml", "[filter]\nmotion = \"paper\"\n")?;
+            let config = Config::load_with_env(
+                Some(Path::new("paper.toml")),
+                &FlagOverrides::default(),
+                Env::prefixed("T2RFFILE_"),
+            )
+            .unwrap();
+            assert_eq!(config.filter.motion, t2reward_filter::MotionModel::Paper);
+
+            jail.set_env("T2RFENV_FILTER__MOTION", "paper");
+            let config =
+                Config::load_with_env(None, &FlagOverrides::default(), Env::prefixed("T2RFENV_"))
+                    .unwrap();
+            assert_eq!(config.filter.motion, t2reward_filter::MotionModel::Paper);
+
+            jail.create_file("bad.toml", "[filter]\nmotion = \"sticky\"\n")?;
+            let err = Config::load_with_env(
+                Some(Path::new("bad.toml")),
+                &FlagOverrides::default(),
+                Env::prefixed("T2RFBAD_"),
+            )
+            .unwrap_err();
+            assert!(err.to_string().contains("sticky"), "{err}");
             Ok(())
         });
     }

@@ -3,11 +3,14 @@
 //! rejected here with INVALID_ARGUMENT naming the field.
 
 use t2reward_affordance::{ImageSize, Rect};
-use t2reward_filter::{ConfigError, FilterConfig, RewardMode, UnobservedMotion};
+use t2reward_filter::{
+    ConfigError, FilterConfig, LikelihoodModel, MotionModel, RewardMode, UnobservedMotion,
+};
 use t2reward_proto::v1 as pb;
 use t2reward_vlm::plan::{Plan, PlanOverrides, SubgoalSpec};
 use t2reward_vlm::report::SetupReport;
 
+use crate::config::FilterDefaults;
 use crate::error::ServiceError;
 
 /// Rows of h_hat kept for GetEpisode when the client does not say.
@@ -15,18 +18,70 @@ pub const DEFAULT_TRACE_LENGTH: u32 = 1000;
 /// The most trace rows a client may ask for.
 pub const MAX_TRACE_LENGTH: u32 = 100_000;
 
-/// The filter settings of a request over the defaults; the seed is drawn when absent.
+/// The filter settings of a request over the defaults of its motion model (the
+/// request's, else the server's `[filter] motion`); the seed is drawn when absent.
 /// Range checks happen when the filter is built (`filter_config_error` names the field).
 pub fn filter_config(
     settings: Option<&pb::FilterSettings>,
+    defaults: &FilterDefaults,
 ) -> Result<(FilterConfig, u32), ServiceError> {
+    let motion = match settings.map(|s| pb::MotionModel::try_from(s.motion)) {
+        None | Some(Ok(pb::MotionModel::Unspecified)) => defaults.motion,
+        Some(Ok(pb::MotionModel::Paper)) => MotionModel::Paper,
+        Some(Ok(pb::MotionModel::Switching)) => MotionModel::Switching,
+        Some(Err(_)) => {
+            return Err(ServiceError::invalid(
+                "filter.motion",
+                format!(
+                    "expected MOTION_MODEL_PAPER (1) or MOTION_MODEL_SWITCHING (2), got {}",
+                    settings.map_or(0, |s| s.motion)
+                ),
+            ));
+        }
+    };
+    let base = match motion {
+        MotionModel::Paper => FilterConfig::paper(),
+        MotionModel::Switching => FilterConfig::default(),
+    };
     let mut config = FilterConfig {
         seed: rand::random(),
-        ..FilterConfig::default()
+        ..base
     };
     let Some(s) = settings else {
         return Ok((config, DEFAULT_TRACE_LENGTH));
     };
+    config.likelihood = match pb::LikelihoodModel::try_from(s.likelihood) {
+        Ok(pb::LikelihoodModel::Unspecified) => config.likelihood,
+        Ok(pb::LikelihoodModel::Paper) => LikelihoodModel::Paper,
+        Ok(pb::LikelihoodModel::Calibrated) => LikelihoodModel::Calibrated,
+        Err(_) => {
+            return Err(ServiceError::invalid(
+                "filter.likelihood",
+                format!(
+                    "expected LIKELIHOOD_MODEL_PAPER (1) or LIKELIHOOD_MODEL_CALIBRATED (2), got {}",
+                    s.likelihood
+                ),
+            ));
+        }
+    };
+    if let Some(rate) = s.switch_rate {
+        config.switch_rate = rate;
+    }
+    if let Some(scale) = s.evidence_scale {
+        config.evidence_scale = scale;
+    }
+    if let Some(rate) = s.outlier_rate {
+        config.outlier_rate = rate;
+    }
+    if let Some(error) = s.initial_status_error {
+        config.initial_status_error = error;
+    }
+    if let Some(rate) = s.moving_switch_rate {
+        config.moving_switch_rate = rate;
+    }
+    if let Some(threshold) = s.motion_threshold {
+        config.motion_threshold = threshold;
+    }
     if let Some(particles) = s.particles {
         config.particles = usize::try_from(particles).unwrap_or(usize::MAX);
     }
@@ -125,6 +180,20 @@ pub fn filter_settings(
             UnobservedMotion::Hold => pb::UnobservedMotion::Hold,
             UnobservedMotion::Propagate => pb::UnobservedMotion::Propagate,
         } as i32,
+        motion: match config.motion {
+            MotionModel::Paper => pb::MotionModel::Paper,
+            MotionModel::Switching => pb::MotionModel::Switching,
+        } as i32,
+        likelihood: match config.likelihood {
+            LikelihoodModel::Paper => pb::LikelihoodModel::Paper,
+            LikelihoodModel::Calibrated => pb::LikelihoodModel::Calibrated,
+        } as i32,
+        switch_rate: Some(config.switch_rate),
+        evidence_scale: Some(config.evidence_scale),
+        outlier_rate: Some(config.outlier_rate),
+        initial_status_error: Some(config.initial_status_error),
+        moving_switch_rate: Some(config.moving_switch_rate),
+        motion_threshold: Some(config.motion_threshold),
     }
 }
 

@@ -121,10 +121,17 @@ impl Episode {
             plan_generation: 0,
             limits,
         };
-        // The first frame's boxes become the initial boxes (and the last seen ones);
-        // they do not move the filter, which starts from the VLM's h0.
+        // The first frame's boxes become the initial boxes (and the last seen ones),
+        // and h0 is settled on them (a no-op for the paper's model).
         episode.check_detections(&initial_detections, "initial_detections", None)?;
         episode.observe_checked();
+        if !initial_detections.is_empty() {
+            episode.evaluate_programs()?;
+            episode
+                .tracker
+                .settle(&episode.observation)
+                .map_err(|e| ServiceError::Internal(e.to_string()))?;
+        }
         Ok(episode)
     }
 
@@ -165,22 +172,7 @@ impl Episode {
         }
         self.check_detections(&frame.detections, "detections", Some(frame.index))?;
         self.observe_checked();
-        for (i, program) in self.programs.iter().enumerate() {
-            let outcome = program.evaluate(&self.scene, &mut self.scratch);
-            let recorded = match outcome {
-                Outcome::Observed { d0, d1 } => self.observation.set(i, d0, d1),
-                Outcome::NotObserved => self.observation.set_unobserved(i),
-                Outcome::Undefined(kind) => {
-                    count_undefined(&mut self.counters, kind);
-                    self.observation.set_unobserved(i)
-                }
-            };
-            // Indices come from the plan the observation was sized for, and outcome
-            // distances are finite and non-negative by the evaluator's contract.
-            if let Err(error) = recorded {
-                return Err(ServiceError::Internal(error.to_string()));
-            }
-        }
+        self.evaluate_programs()?;
         self.last_index = Some(frame.index);
         let degenerate_before = self.tracker.counters().degenerate_weights;
         let decision = self
@@ -340,6 +332,28 @@ impl Episode {
                 rect,
                 score,
             });
+        }
+        Ok(())
+    }
+
+    /// Runs every subgoal's program on the scene as it now is, filling the
+    /// observation the filter weighs.
+    fn evaluate_programs(&mut self) -> Result<(), ServiceError> {
+        for (i, program) in self.programs.iter().enumerate() {
+            let outcome = program.evaluate(&self.scene, &mut self.scratch);
+            let recorded = match outcome {
+                Outcome::Observed { d0, d1 } => self.observation.set(i, d0, d1),
+                Outcome::NotObserved => self.observation.set_unobserved(i),
+                Outcome::Undefined(kind) => {
+                    count_undefined(&mut self.counters, kind);
+                    self.observation.set_unobserved(i)
+                }
+            };
+            // Indices come from the plan the observation was sized for, and outcome
+            // distances are finite and non-negative by the evaluator's contract.
+            if let Err(error) = recorded {
+                return Err(ServiceError::Internal(error.to_string()));
+            }
         }
         Ok(())
     }

@@ -169,6 +169,7 @@ impl RewardApi {
             planner.as_ref(),
             request,
             &self.state.config.limits,
+            &self.state.config.filter,
             deadline,
         )
         .await?;

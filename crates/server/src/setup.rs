@@ -11,6 +11,7 @@ use t2reward_vlm::query::PromptImage;
 use t2reward_vlm::report::SetupReport;
 use tokio::time::Instant;
 
+use crate::config::FilterDefaults;
 use crate::convert;
 use t2reward_vlm::error::SetupError;
 use t2reward_vlm::plan::Plan;
@@ -64,6 +65,7 @@ pub async fn open_episode(
     planner: &dyn SetupPlanner,
     request: pb::OpenEpisodeRequest,
     limits: &Limits,
+    filter_defaults: &FilterDefaults,
     deadline: Instant,
 ) -> Result<(Episode, SetupReport), ServiceError> {
     let task = request.task.trim().to_owned();
@@ -77,7 +79,7 @@ pub async fn open_episode(
     check_request_labels(&request, limits)?;
     check_overrides(request.plan.as_ref(), limits)?;
     let (image, image_size) = image_of(&request, limits)?;
-    let (filter, trace_length) = convert::filter_config(request.filter.as_ref())?;
+    let (filter, trace_length) = convert::filter_config(request.filter.as_ref(), filter_defaults)?;
     Limits::count(
         "initial_detections",
         request.initial_detections.len(),

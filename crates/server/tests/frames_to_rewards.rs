@@ -25,6 +25,9 @@ async fn a_cube_moving_into_the_bowl_earns_its_reward() {
     assert_eq!(opened.filter.unwrap().seed, Some(11));
 
     let id = opened.episode_id.clone();
+    // The first frame's detections settle h0 before any frame is streamed.
+    let settled = common::episode_state(&mut client, &id).await.h_hat[0];
+    assert!(settled < 0.2, "the cube starts outside the bowl: {settled}");
     let requests = common::moving_frame_requests(&id, 60);
     let mut updates = client
         .stream_frames(tokio_stream::iter(requests))
@@ -49,11 +52,12 @@ async fn a_cube_moving_into_the_bowl_earns_its_reward() {
     let last = received.last().unwrap();
     assert!(last.h_hat[0] > 0.9, "{last:?}");
     assert!(last.done);
-    // Signed rewards telescope: their sum is the change of h_hat since h0 = 0.
+    // Signed rewards telescope: their sum is the change of h_hat since the settled
+    // start, so nothing is paid for what the first frame already showed.
     let total: f64 = received.iter().map(|u| u.reward).sum();
     assert!(
-        (total - last.h_hat[0]).abs() < 1e-9,
-        "total {total}, h_hat {}",
+        (total - (last.h_hat[0] - settled)).abs() < 1e-9,
+        "total {total}, h_hat {}, settled {settled}",
         last.h_hat[0]
     );
     for u in &received {
@@ -138,4 +142,55 @@ async fn the_same_seed_and_frames_give_the_same_rewards() {
     assert_eq!(runs[0], runs[1]);
     assert_eq!(runs[0].len(), 6);
     server.shutdown().await;
+}
+
+#[tokio::test]
+async fn the_default_filter_is_switching_and_the_papers_is_one_setting_away() {
+    let server = common::start().await;
+    let mut client = common::client(&server).await;
+    let default = client
+        .open_episode(common::inside_episode(3))
+        .await
+        .unwrap()
+        .into_inner()
+        .filter
+        .unwrap();
+    assert_eq!(default.motion, pb::MotionModel::Switching as i32);
+    assert_eq!(default.likelihood, pb::LikelihoodModel::Calibrated as i32);
+    assert_eq!(default.beta, Some(0.01));
+
+    let mut request = common::inside_episode(3);
+    request.filter.as_mut().unwrap().motion = pb::MotionModel::Paper as i32;
+    let opened = client.open_episode(request).await.unwrap().into_inner();
+    let paper = opened.filter.unwrap();
+    assert_eq!(paper.motion, pb::MotionModel::Paper as i32);
+    assert_eq!(paper.likelihood, pb::LikelihoodModel::Paper as i32);
+    assert_eq!(paper.beta, Some(0.04));
+    // Algorithm 1 takes h0 as given: the initial detections do not move it.
+    let state = common::episode_state(&mut client, &opened.episode_id).await;
+    assert_eq!(state.h_hat, vec![0.0]);
+}
+
+#[tokio::test]
+async fn a_wrong_h0_is_settled_on_the_initial_detections_and_earns_nothing() {
+    let server = common::start().await;
+    let mut client = common::client(&server).await;
+    // h0 says the cube is in the bowl; the first frame's boxes show it outside.
+    let mut request = common::inside_episode(5);
+    request.plan.as_mut().unwrap().initial_status = vec![true];
+    let opened = client.open_episode(request).await.unwrap().into_inner();
+    assert!(opened.plan.unwrap().subgoals[0].initially_satisfied);
+    let state = common::episode_state(&mut client, &opened.episode_id).await;
+    assert!(state.h_hat[0] < 0.2, "settled: {:?}", state.h_hat);
+
+    // The first decision, with the cube still outside, pays about nothing.
+    let requests = common::moving_frame_requests(&opened.episode_id, 5);
+    let mut updates = client
+        .stream_frames(tokio_stream::iter(requests))
+        .await
+        .unwrap()
+        .into_inner();
+    let first = updates.message().await.unwrap().unwrap();
+    assert!(first.h_hat[0] < 0.5, "{first:?}");
+    assert!(first.reward.abs() < 0.2, "{first:?}");
 }

@@ -81,6 +81,34 @@ async fn bad_open_requests_name_their_field() {
     let message = rejected(&mut client, bad_alpha).await;
     assert!(message.starts_with("filter.alpha:"), "{message}");
 
+    let mut bad_motion = common::inside_episode(1);
+    bad_motion.filter.as_mut().unwrap().motion = 7;
+    let message = rejected(&mut client, bad_motion).await;
+    assert!(
+        message.starts_with(
+            "filter.motion: expected MOTION_MODEL_PAPER (1) or MOTION_MODEL_SWITCHING (2), got 7"
+        ),
+        "{message}"
+    );
+
+    let mut bad_likelihood = common::inside_episode(1);
+    bad_likelihood.filter.as_mut().unwrap().likelihood = 5;
+    let message = rejected(&mut client, bad_likelihood).await;
+    assert!(
+        message.starts_with("filter.likelihood: expected"),
+        "{message}"
+    );
+
+    let mut bad_switch = common::inside_episode(1);
+    bad_switch.filter.as_mut().unwrap().switch_rate = Some(0.8);
+    let message = rejected(&mut client, bad_switch).await;
+    assert!(message.starts_with("filter.switch_rate:"), "{message}");
+
+    let mut bad_outlier = common::inside_episode(1);
+    bad_outlier.filter.as_mut().unwrap().outlier_rate = Some(f64::NAN);
+    let message = rejected(&mut client, bad_outlier).await;
+    assert!(message.starts_with("filter.outlier_rate:"), "{message}");
+
     let mut bad_weights = common::inside_episode(1);
     bad_weights.filter.as_mut().unwrap().subgoal_weights = vec![0.5, 0.5];
     let message = rejected(&mut client, bad_weights).await;

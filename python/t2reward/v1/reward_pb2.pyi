@@ -13,6 +13,18 @@ class RewardMode(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     REWARD_MODE_SIGNED: _ClassVar[RewardMode]
     REWARD_MODE_ABS: _ClassVar[RewardMode]
 
+class MotionModel(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
+    __slots__ = ()
+    MOTION_MODEL_UNSPECIFIED: _ClassVar[MotionModel]
+    MOTION_MODEL_PAPER: _ClassVar[MotionModel]
+    MOTION_MODEL_SWITCHING: _ClassVar[MotionModel]
+
+class LikelihoodModel(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
+    __slots__ = ()
+    LIKELIHOOD_MODEL_UNSPECIFIED: _ClassVar[LikelihoodModel]
+    LIKELIHOOD_MODEL_PAPER: _ClassVar[LikelihoodModel]
+    LIKELIHOOD_MODEL_CALIBRATED: _ClassVar[LikelihoodModel]
+
 class UnobservedMotion(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     __slots__ = ()
     UNOBSERVED_MOTION_UNSPECIFIED: _ClassVar[UnobservedMotion]
@@ -21,6 +33,12 @@ class UnobservedMotion(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
 REWARD_MODE_UNSPECIFIED: RewardMode
 REWARD_MODE_SIGNED: RewardMode
 REWARD_MODE_ABS: RewardMode
+MOTION_MODEL_UNSPECIFIED: MotionModel
+MOTION_MODEL_PAPER: MotionModel
+MOTION_MODEL_SWITCHING: MotionModel
+LIKELIHOOD_MODEL_UNSPECIFIED: LikelihoodModel
+LIKELIHOOD_MODEL_PAPER: LikelihoodModel
+LIKELIHOOD_MODEL_CALIBRATED: LikelihoodModel
 UNOBSERVED_MOTION_UNSPECIFIED: UnobservedMotion
 UNOBSERVED_MOTION_HOLD: UnobservedMotion
 UNOBSERVED_MOTION_PROPAGATE: UnobservedMotion
@@ -58,7 +76,7 @@ class Frame(_message.Message):
     def __init__(self, index: _Optional[int] = ..., detections: _Optional[_Iterable[_Union[Detection, _Mapping]]] = ..., decision: _Optional[bool] = ...) -> None: ...
 
 class FilterSettings(_message.Message):
-    __slots__ = ("particles", "alpha", "beta", "seed", "decision_interval", "reward_mode", "subgoal_weights", "completion_threshold", "epsilon", "trace_length", "unobserved_motion")
+    __slots__ = ("particles", "alpha", "beta", "seed", "decision_interval", "reward_mode", "subgoal_weights", "completion_threshold", "epsilon", "trace_length", "unobserved_motion", "motion", "likelihood", "switch_rate", "evidence_scale", "outlier_rate", "initial_status_error", "moving_switch_rate", "motion_threshold")
     PARTICLES_FIELD_NUMBER: _ClassVar[int]
     ALPHA_FIELD_NUMBER: _ClassVar[int]
     BETA_FIELD_NUMBER: _ClassVar[int]
@@ -70,6 +88,14 @@ class FilterSettings(_message.Message):
     EPSILON_FIELD_NUMBER: _ClassVar[int]
     TRACE_LENGTH_FIELD_NUMBER: _ClassVar[int]
     UNOBSERVED_MOTION_FIELD_NUMBER: _ClassVar[int]
+    MOTION_FIELD_NUMBER: _ClassVar[int]
+    LIKELIHOOD_FIELD_NUMBER: _ClassVar[int]
+    SWITCH_RATE_FIELD_NUMBER: _ClassVar[int]
+    EVIDENCE_SCALE_FIELD_NUMBER: _ClassVar[int]
+    OUTLIER_RATE_FIELD_NUMBER: _ClassVar[int]
+    INITIAL_STATUS_ERROR_FIELD_NUMBER: _ClassVar[int]
+    MOVING_SWITCH_RATE_FIELD_NUMBER: _ClassVar[int]
+    MOTION_THRESHOLD_FIELD_NUMBER: _ClassVar[int]
     particles: int
     alpha: float
     beta: float
@@ -81,7 +107,15 @@ class FilterSettings(_message.Message):
     epsilon: float
     trace_length: int
     unobserved_motion: UnobservedMotion
-    def __init__(self, particles: _Optional[int] = ..., alpha: _Optional[float] = ..., beta: _Optional[float] = ..., seed: _Optional[int] = ..., decision_interval: _Optional[int] = ..., reward_mode: _Optional[_Union[RewardMode, str]] = ..., subgoal_weights: _Optional[_Iterable[float]] = ..., completion_threshold: _Optional[float] = ..., epsilon: _Optional[float] = ..., trace_length: _Optional[int] = ..., unobserved_motion: _Optional[_Union[UnobservedMotion, str]] = ...) -> None: ...
+    motion: MotionModel
+    likelihood: LikelihoodModel
+    switch_rate: float
+    evidence_scale: float
+    outlier_rate: float
+    initial_status_error: float
+    moving_switch_rate: float
+    motion_threshold: float
+    def __init__(self, particles: _Optional[int] = ..., alpha: _Optional[float] = ..., beta: _Optional[float] = ..., seed: _Optional[int] = ..., decision_interval: _Optional[int] = ..., reward_mode: _Optional[_Union[RewardMode, str]] = ..., subgoal_weights: _Optional[_Iterable[float]] = ..., completion_threshold: _Optional[float] = ..., epsilon: _Optional[float] = ..., trace_length: _Optional[int] = ..., unobserved_motion: _Optional[_Union[UnobservedMotion, str]] = ..., motion: _Optional[_Union[MotionModel, str]] = ..., likelihood: _Optional[_Union[LikelihoodModel, str]] = ..., switch_rate: _Optional[float] = ..., evidence_scale: _Optional[float] = ..., outlier_rate: _Optional[float] = ..., initial_status_error: _Optional[float] = ..., moving_switch_rate: _Optional[float] = ..., motion_threshold: _Optional[float] = ...) -> None: ...
 
 class SubgoalSpec(_message.Message):
     __slots__ = ("text", "target", "references")
