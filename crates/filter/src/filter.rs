@@ -156,9 +156,10 @@ impl SubgoalFilter {
     /// Weighs subgoal `i`'s particles by its factor alone, takes the estimate and
     /// resamples that column. Returns whether the weights were degenerate.
     fn observe_subgoal(&mut self, i: usize, d: SubgoalDistances) -> bool {
-        self.likelihood
-            .weigh_subgoal(self.particles.current_column(i), d, &mut self.weights);
-        let degenerate = normalize_weights(&mut self.weights) == WeightStatus::Degenerate;
+        let status =
+            self.likelihood
+                .weigh_subgoal(self.particles.current_column(i), d, &mut self.weights);
+        let degenerate = status == WeightStatus::Degenerate;
         self.h_hat[i] = column_mean(self.particles.current_column(i), &self.weights);
         let u: f64 = self.rng.random();
         let resampled = self.resampler.resample(&self.weights, u);

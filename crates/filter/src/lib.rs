@@ -2,12 +2,20 @@
 //! rewards it produces. Pure arithmetic: no I/O, no async.
 //!
 //! Per frame, [`SubgoalFilter::update`] moves K particles of the N-subgoal hidden
-//! state with the constant-velocity model ([`motion`]), weighs them with the paper's
-//! product likelihood over the observed subgoals ([`likelihood`]), takes `h_hat` as
-//! the weighted mean ([`estimate`]) and resamples systematically ([`resampling`]).
-//! [`EpisodeTracker`] adds the decision clock and the reward `sigma` ([`reward`]) and
-//! is what a service drives: one tracker per episode, one [`Observation`] buffer
-//! refilled every frame, no allocation per frame.
+//! state ([`motion`]), weighs them with the likelihood of the observed subgoals'
+//! distances ([`likelihood`]), takes `h_hat` as the weighted mean ([`estimate`]) and
+//! resamples systematically ([`resampling`]). [`EpisodeTracker`] adds the decision
+//! clock and the reward `sigma` ([`reward`]) and is what a service drives: one tracker
+//! per episode, one [`Observation`] buffer refilled every frame, no allocation per
+//! frame.
+//!
+//! Two models: [`FilterConfig::paper`] is Algorithm 1 exactly (constant-velocity
+//! motion, the paper's product likelihood, `h0` as given). [`FilterConfig::default`],
+//! the service's, adds a regime switch to the motion (conditioned on whether a
+//! subgoal's evidence has just moved, [`activity`]), uses a calibrated likelihood,
+//! filters each subgoal on its own and settles `h0` on the first frame
+//! ([`SubgoalFilter::settle`]): a status change is followed within one or two frames
+//! rather than three to six, and the first reward does not pay for correcting the VLM.
 //!
 //! ```
 //! use t2reward_filter::{EpisodeTracker, FilterConfig, Observation};
@@ -29,10 +37,11 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
-//! Where the crate goes beyond the paper, the choice is a documented setting:
-//! `epsilon` in every likelihood factor, [`RewardMode::Signed`] next to the paper's
-//! [`RewardMode::Abs`], and [`UnobservedMotion`] for subgoals whose target was not
-//! detected (the paper always observes every subgoal).
+//! Where the crate goes beyond the paper, the choice is a documented setting: the
+//! model ([`MotionModel`], [`LikelihoodModel`]), `epsilon` in every likelihood factor,
+//! [`RewardMode::Signed`] next to the paper's [`RewardMode::Abs`], and
+//! [`UnobservedMotion`] for subgoals whose target was not detected (the paper always
+//! observes every subgoal).
 
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 

@@ -4,6 +4,7 @@
 use crate::config::{FilterConfig, LikelihoodModel};
 use crate::observation::{Observation, SubgoalDistances};
 use crate::particles::Particles;
+use crate::resampling::WeightStatus;
 
 /// The weight of a particle: a product over the observed subgoals of a factor that is
 /// linear in the particle's value, `offset + slope * h`. Only the factor differs
@@ -55,14 +56,40 @@ impl Likelihood {
         }
     }
 
-    /// Writes one subgoal's factor for every particle into `weights`, the weights of
-    /// a filter whose subgoals are independent.
-    pub fn weigh_subgoal(&self, column: &[f32], d: SubgoalDistances, weights: &mut [f64]) {
+    /// Writes one subgoal's factor for every particle into `weights`, normalised: the
+    /// weights of a filter whose subgoals are independent. The factor is linear in
+    /// `h`, so its total is `K offset + slope sum(h)` and the weights are normalised
+    /// as they are written. When the total is not positive and finite (distances so
+    /// large that it overflows), uniform weights are written instead.
+    pub fn weigh_subgoal(
+        &self,
+        column: &[f32],
+        d: SubgoalDistances,
+        weights: &mut [f64],
+    ) -> WeightStatus {
         debug_assert_eq!(weights.len(), column.len());
         let (offset, slope) = self.line(d);
+        // Four running sums in a fixed order: the same bits on every run, without one
+        // long chain of dependent additions.
+        let mut lanes = [0.0_f64; 4];
+        let mut chunks = column.chunks_exact(4);
+        for chunk in &mut chunks {
+            for (lane, &h) in lanes.iter_mut().zip(chunk) {
+                *lane += f64::from(h);
+            }
+        }
+        let rest: f64 = chunks.remainder().iter().map(|&h| f64::from(h)).sum();
+        let sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]) + rest;
+        let total = column.len() as f64 * offset + slope * sum;
+        if !(total.is_finite() && total > 0.0) {
+            weights.fill(1.0 / column.len() as f64);
+            return WeightStatus::Degenerate;
+        }
+        let (offset, slope) = (offset / total, slope / total);
         for (w, &h) in weights.iter_mut().zip(column) {
             *w = offset + slope * f64::from(h);
         }
+        WeightStatus::Normalized
     }
 }
 
