@@ -18,6 +18,14 @@ from pathlib import Path
 DATA_DIR = Path(__file__).resolve().parent / "data"
 IMAGE_SIZE = (640, 480)
 
+SPLITS = {"tuning": 2025, "held-out": 7919}
+"""Each split's generator seed. Trajectory seeds (and with them the layouts) of the two
+never overlap. Defaults are chosen on ``tuning`` alone; ``held-out`` is only reported."""
+TIMINGS = {"rest": 12, "no-rest": 0}
+"""Each timing's resting frames after a step's 4 motion frames: ``rest`` shows every
+outcome for 12 frames before the decision, ``no-rest`` decides on the frame the motion
+ends."""
+
 Box = tuple[str, float, float, float, float]
 """(label, x1, y1, x2, y2) in pixels."""
 
@@ -66,8 +74,15 @@ class SceneDataset:
         return [(i + 1) % n == 0 for i in range(len(trajectory.frames))]
 
 
-def path_for(scene: str, directory: Path = DATA_DIR) -> Path:
-    return directory / f"{scene}.json.gz"
+def split_dir(split: str = "tuning", timing: str = "rest", root: Path = DATA_DIR) -> Path:
+    """Where one split and timing of every scene is kept."""
+    if split not in SPLITS or timing not in TIMINGS:
+        raise ValueError(f"unknown split {split!r} or timing {timing!r}")
+    return root / split / timing
+
+
+def path_for(scene: str, directory: Path | None = None) -> Path:
+    return (directory or split_dir()) / f"{scene}.json.gz"
 
 
 def _pack_boxes(boxes: list[Box], index: dict[str, int]) -> list[list[int]]:
@@ -148,7 +163,7 @@ def load(path: Path) -> SceneDataset:
     )
 
 
-def load_scene(scene: str, directory: Path = DATA_DIR) -> SceneDataset:
+def load_scene(scene: str, directory: Path | None = None) -> SceneDataset:
     path = path_for(scene, directory)
     if not path.is_file():
         raise FileNotFoundError(f"no dataset at {path}: make it with `python -m bench.accuracy.generate`")

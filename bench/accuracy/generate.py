@@ -1,6 +1,7 @@
 """Records the accuracy dataset from the pybullet scenes, deterministically.
 
-    python -m bench.accuracy.generate                  # all four scenes into data/
+    python -m bench.accuracy.generate                  # every split and timing into data/
+    python -m bench.accuracy.generate --splits held-out --timings no-rest
     python -m bench.accuracy.generate --scenes MakeLine-v0 --out /tmp/data
 
 Per scene: ``--expert`` trajectories of the scripted expert with random actions mixed
@@ -21,11 +22,10 @@ from pathlib import Path
 from t2reward.envs import SCENES
 from t2reward.envs.tabletop_env import TabletopEnv
 
-from .dataset import DATA_DIR, SceneDataset, Trajectory, path_for, save
+from .dataset import DATA_DIR, SPLITS, TIMINGS, SceneDataset, Trajectory, path_for, save, split_dir
 from .frame_ground_truth import FrameGroundTruth, with_frame_ground_truth
 from .policies import DoUndoPolicy, ExpertPolicy, RandomPolicy
 
-DEFAULT_SEED = 2025
 DEFAULT_TRAJECTORIES = 50
 DEFAULT_EXPERT = 25
 DEFAULT_RANDOM_RATE = 0.25
@@ -84,10 +84,10 @@ def record(env: FrameGroundTruth, policy, seed: int, steps: int, trajectory_id: 
     )
 
 
-def make_env(scene: str) -> FrameGroundTruth:
+def make_env(scene: str, settle_frames: int = TIMINGS["rest"]) -> FrameGroundTruth:
     """The scene at 640 x 480 with per-frame ground truth, without gymnasium's step
     limit (``record`` applies it)."""
-    return with_frame_ground_truth(scene_class(scene))()
+    return with_frame_ground_truth(scene_class(scene))(settle_frames=settle_frames)
 
 
 def record_index(
@@ -104,8 +104,10 @@ def record_index(
     return record(env, RandomPolicy(env, s), s, step_limit, index, "random")
 
 
-def generate_scene(scene: str, seed: int, trajectories: int, expert: int, random_rate: float) -> SceneDataset:
-    env = make_env(scene)
+def generate_scene(
+    scene: str, seed: int, trajectories: int, expert: int, random_rate: float, settle_frames: int = TIMINGS["rest"]
+) -> SceneDataset:
+    env = make_env(scene, settle_frames)
     try:
         recorded = [
             record_index(env, scene, seed, i, trajectories, expert, random_rate) for i in range(trajectories + 1)
@@ -124,6 +126,7 @@ def generate_scene(scene: str, seed: int, trajectories: int, expert: int, random
                 "random_rate": random_rate,
                 "do_undo_steps": DO_UNDO_STEPS,
                 "step_limit": SCENES[scene][1],
+                "settle_frames": settle_frames,
                 "scene_sha256": scene_fingerprint(scene),
             },
             trajectories=recorded,
@@ -135,23 +138,28 @@ def generate_scene(scene: str, seed: int, trajectories: int, expert: int, random
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.accuracy.generate", description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES))
-    parser.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    parser.add_argument("--splits", nargs="+", default=list(SPLITS), choices=list(SPLITS))
+    parser.add_argument("--timings", nargs="+", default=list(TIMINGS), choices=list(TIMINGS))
     parser.add_argument("--trajectories", type=int, default=DEFAULT_TRAJECTORIES, help="expert + random, per scene")
     parser.add_argument("--expert", type=int, default=DEFAULT_EXPERT, help="how many of them follow the expert")
     parser.add_argument("--random-rate", type=float, default=DEFAULT_RANDOM_RATE, help="expert's random actions")
-    parser.add_argument("--out", type=Path, default=DATA_DIR)
+    parser.add_argument("--out", type=Path, default=DATA_DIR, help="the data root (<split>/<timing>/ below it)")
     args = parser.parse_args(argv)
-    for scene in args.scenes:
-        started = time.monotonic()
-        dataset = generate_scene(scene, args.seed, args.trajectories, args.expert, args.random_rate)
-        path = path_for(scene, args.out)
-        save(dataset, path)
-        frames = sum(len(t.frames) for t in dataset.trajectories)
-        print(
-            f"{scene}: {len(dataset.trajectories)} trajectories, {frames} frames, "
-            f"{path.stat().st_size / 1024:.0f} KiB -> {path} ({time.monotonic() - started:.0f} s)",
-            file=sys.stderr,
-        )
+    for split in args.splits:
+        for timing in args.timings:
+            for scene in args.scenes:
+                started = time.monotonic()
+                dataset = generate_scene(
+                    scene, SPLITS[split], args.trajectories, args.expert, args.random_rate, TIMINGS[timing]
+                )
+                path = path_for(scene, split_dir(split, timing, args.out))
+                save(dataset, path)
+                frames = sum(len(t.frames) for t in dataset.trajectories)
+                print(
+                    f"{split}/{timing} {scene}: {len(dataset.trajectories)} trajectories, {frames} frames, "
+                    f"{path.stat().st_size / 1024:.0f} KiB -> {path} ({time.monotonic() - started:.0f} s)",
+                    file=sys.stderr,
+                )
     return 0
 
 

@@ -1,7 +1,8 @@
-"""Runs every method over the dataset at each noise level through a real server and
-writes the tables, a JSON summary and the chart.
+"""Runs every method over one split of the dataset through a real server, at each level.
 
-    python -m bench.accuracy                       # everything (minutes)
+Writes per split and timing the tables and a JSON summary, and optionally the chart.
+
+    python -m bench.accuracy --splits tuning held-out   # everything (minutes)
     python -m bench.accuracy --scenes MakeLine-v0 --levels clean --trajectories 4
 """
 
@@ -21,11 +22,29 @@ import t2reward
 from t2reward.envs import SCENES
 from t2reward.server_process import REPO, ServerProcess, find_binary
 
-from .dataset import DATA_DIR, SceneDataset, Trajectory, load_scene
+from .dataset import DATA_DIR, SPLITS, TIMINGS, SceneDataset, Trajectory, load_scene, split_dir
 from .methods import METHODS, TrajectoryResult, run_do_undo, run_trajectory
 from .noise import LEVELS, NoiseLevel
-from .report import accuracy_table, breakdown_table, chart, diagnostics_table, error_legend, farming_table, policy_table
-from .scoring import accuracy, catch_up_frames, error_breakdown, h0_correction_frames, per_subgoal_accuracy
+from .report import (
+    accuracy_table,
+    breakdown_table,
+    chart,
+    decision_table,
+    diagnostics_table,
+    error_legend,
+    farming_table,
+    policy_table,
+)
+from .scoring import (
+    accuracy,
+    decision_accuracy,
+    error_breakdown,
+    follow_frames,
+    h0_correction_frames,
+    per_subgoal_accuracy,
+    reward_sum_error,
+    sign_agreement,
+)
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 CHART = REPO / "docs" / "img" / "reward-accuracy.png"
@@ -59,12 +78,18 @@ def evaluate(
         return list(pool.map(lambda t: run_trajectory(client, dataset, t, level, filter_options), trajectories))
 
 
-def filter_option(text: str) -> tuple[str, float]:
-    """``beta=0.08`` -> ("beta", 0.08): a FilterSettings field sent with every episode."""
+def filter_option(text: str) -> tuple[str, float | int | str]:
+    """``beta=0.08`` -> ("beta", 0.08): a FilterSettings field sent with every episode;
+    enum fields by name (``motion=paper``)."""
     name, _, value = text.partition("=")
     if not value:
         raise argparse.ArgumentTypeError(f"expected NAME=VALUE, not {text!r}")
-    return name, (int(value) if name in ("particles", "decision_interval", "trace_length") else float(value))
+    if name in ("particles", "decision_interval", "trace_length"):
+        return name, int(value)
+    try:
+        return name, float(value)
+    except ValueError:
+        return name, value
 
 
 def summarise(dataset: SceneDataset, level: NoiseLevel, results: list[TrajectoryResult]) -> dict:
@@ -82,13 +107,17 @@ def summarise(dataset: SceneDataset, level: NoiseLevel, results: list[Trajectory
                 for policy in sorted({r.policy for r in results})
             },
         }
-        lags = catch_up_frames(results, method)
-        methods[method]["catch_up_frames"] = {
+        lags = follow_frames(results, method)
+        methods[method]["follow_frames"] = {
             "changes": len(lags),
             "mean": float(np.mean(lags)) if lags else None,
             "median": float(np.median(lags)) if lags else None,
+            "within_2": float(np.mean(np.array(lags) <= 2)) if lags else None,
         }
-    for method in ("t2vlm", "pf_random"):
+        methods[method]["decision_accuracy"] = decision_accuracy(results, method)
+        methods[method]["sign_agreement"] = sign_agreement(results, method)
+        methods[method]["random_reward_sum_error"] = reward_sum_error(results, method)
+    for method in ("t2vlm", "t2vlm_paper", "pf_random"):
         fixes = h0_correction_frames(results, method)
         methods[method]["h0_correction_frames"] = {
             "wrong_h0": len(fixes),
@@ -115,10 +144,13 @@ def summarise(dataset: SceneDataset, level: NoiseLevel, results: list[Trajectory
 
 
 def markdown(summary: dict, levels: list[str], scenes: list[str]) -> str:
-    settings = ", ".join(f"{k} = {v:g}" for k, v in summary.get("filter", {}).items()) or "the server's defaults"
+    options = summary.get("filter", {}).items()
+    settings = ", ".join(f"{k} = {v:g}" if isinstance(v, float | int) else f"{k} = {v}" for k, v in options)
+    settings = settings or "the server's defaults"
     parts = [
         f"Command: `{summary['command']}`  ",
-        f"Date: {summary['date']}, server: `{summary['binary']}`, filter settings: {settings}",
+        f"Date: {summary['date']}, server: `{summary['binary']}`, filter settings: {settings}, "
+        f"data: {summary['split']} split, {summary['timing']} timing",
         "",
     ]
     for level in levels:
@@ -128,6 +160,7 @@ def markdown(summary: dict, levels: list[str], scenes: list[str]) -> str:
             accuracy_table(summary, level, scenes),
             "",
         ]
+    parts += ["### At the decision step", "", decision_table(summary, levels, scenes), ""]
     parts += ["### By policy (reward accuracy, %)", "", policy_table(summary, levels, scenes), ""]
     parts += ["### What limits accuracy", "", diagnostics_table(summary, levels, scenes), ""]
     parts += ["### Do/undo: total reward a farming policy collects", "", farming_table(summary, levels, scenes), ""]
@@ -145,16 +178,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES))
     parser.add_argument("--levels", nargs="+", default=list(LEVELS), choices=list(LEVELS))
     parser.add_argument("--trajectories", type=int, default=None, help="per scene (default: all)")
-    parser.add_argument("--data", type=Path, default=DATA_DIR)
-    parser.add_argument("--out", type=Path, default=RESULTS_DIR, help="results.md and results.json go here")
-    parser.add_argument("--chart", type=Path, default=CHART)
+    parser.add_argument("--data", type=Path, default=DATA_DIR, help="the data root (<split>/<timing>/ below it)")
+    parser.add_argument("--splits", nargs="+", default=["tuning"], choices=list(SPLITS))
+    parser.add_argument("--timings", nargs="+", default=list(TIMINGS), choices=list(TIMINGS))
+    parser.add_argument("--out", type=Path, default=RESULTS_DIR, help="<split>/<timing>/results.{md,json} go here")
+    parser.add_argument("--chart", type=Path, default=None, help="also draw the chart of the first run here")
     parser.add_argument(
         "--filter",
         type=filter_option,
         action="append",
         default=[],
         metavar="NAME=VALUE",
-        help="a filter setting for every episode, e.g. beta=0.08 (default: the server's, the paper's)",
+        help="a filter setting for every episode, e.g. beta=0.08 (default: the server's)",
     )
     parser.add_argument("--jobs", type=int, default=8, help="trajectories in flight at once")
     parser.add_argument("--binary", type=Path, default=None, help="t2reward binary (default: T2REWARD_BIN or target/)")
@@ -164,39 +199,61 @@ def main(argv: list[str] | None = None) -> int:
     if binary is None or not binary.is_file():
         parser.error("no t2reward binary: cargo build --release -p t2reward-server, or set T2REWARD_BIN")
     command = "python -m bench.accuracy" + (" " + " ".join(argv if argv is not None else sys.argv[1:])).rstrip()
+    started = time.monotonic()
+    texts = []
+    with ServerProcess(binary) as server, t2reward.Client(server.address, timeout=30.0) as client:
+        for split in args.splits:
+            for timing in args.timings:
+                summary = run(client, args, command, binary, split, timing, started)
+                out = args.out / split / timing
+                out.mkdir(parents=True, exist_ok=True)
+                (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n")
+                text = markdown(summary, args.levels, args.scenes)
+                (out / "results.md").write_text(text + "\n")
+                if args.chart is not None and not texts:
+                    chart(summary, args.levels, args.scenes, args.chart)
+                texts.append(f"## {split} split, {timing} timing\n\n{text}")
+    print("\n\n".join(texts))
+    return 0
+
+
+def run(
+    client: t2reward.Client,
+    args: argparse.Namespace,
+    command: str,
+    binary: Path,
+    split: str,
+    timing: str,
+    started: float,
+) -> dict:
+    """Every scene and level of one split and timing."""
     summary: dict = {
         "command": command,
         "date": date.today().isoformat(),
         "binary": str(binary.relative_to(REPO) if binary.is_relative_to(REPO) else binary),
+        "split": split,
+        "timing": timing,
         "filter": dict(args.filter),
         "levels": {name: {**LEVELS[name].as_dict(), "description": LEVELS[name].describe()} for name in args.levels},
         "scenes": {},
     }
-    started = time.monotonic()
-    with ServerProcess(binary) as server, t2reward.Client(server.address, timeout=30.0) as client:
-        for scene in args.scenes:
-            dataset = load_scene(scene, args.data)
-            trajectories = select(dataset, args.trajectories)
-            do_undo = dataset.by_policy("do_undo")
-            summary["scenes"][scene] = {}
-            for name in args.levels:
-                level = LEVELS[name]
-                results = evaluate(client, dataset, level, trajectories, args.jobs, dict(args.filter))
-                entry = summarise(dataset, level, results)
-                if do_undo:
-                    entry["farming"] = {
-                        mode: vars(run_do_undo(client, dataset, do_undo[0], level, mode)) for mode in ("abs", "signed")
-                    }
-                summary["scenes"][scene][name] = entry
-                accs = ", ".join(f"{m} {100 * entry['methods'][m]['accuracy']:.1f}" for m in METHODS)
-                print(f"{scene} {name}: {accs} ({time.monotonic() - started:.0f} s)", file=sys.stderr)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "results.json").write_text(json.dumps(summary, indent=1) + "\n")
-    text = markdown(summary, args.levels, args.scenes)
-    (args.out / "results.md").write_text(text + "\n")
-    chart(summary, args.levels, args.scenes, args.chart)
-    print(text)
-    return 0
+    for scene in args.scenes:
+        dataset = load_scene(scene, split_dir(split, timing, args.data))
+        trajectories = select(dataset, args.trajectories)
+        do_undo = dataset.by_policy("do_undo")
+        summary["scenes"][scene] = {}
+        for name in args.levels:
+            level = LEVELS[name]
+            results = evaluate(client, dataset, level, trajectories, args.jobs, dict(args.filter))
+            entry = summarise(dataset, level, results)
+            if do_undo:
+                entry["farming"] = {
+                    mode: vars(run_do_undo(client, dataset, do_undo[0], level, mode)) for mode in ("abs", "signed")
+                }
+            summary["scenes"][scene][name] = entry
+            accs = ", ".join(f"{m} {100 * entry['methods'][m]['accuracy']:.1f}" for m in METHODS)
+            print(f"{split}/{timing} {scene} {name}: {accs} ({time.monotonic() - started:.0f} s)", file=sys.stderr)
+    return summary
 
 
 if __name__ == "__main__":

@@ -5,10 +5,12 @@ Every filter method runs in the real server, opened with plan overrides: the pla
 affordance programs) with only the initial status h0 replaced. They differ only in h0
 and share the filter seed:
 
-- ``t2vlm``: T²-VLM, h0 = the rules planner's answer with each bit flipped with the
-  VQA error rate (a VLM's yes/no answers);
-- ``pf_random``: filter + random h0;
-- ``pf_truth``: filter + the ground truth of the first frame.
+- ``t2vlm``: T²-VLM with the service's default filter, h0 = the rules planner's answer
+  with each bit flipped with the VQA error rate (a VLM's yes/no answers);
+- ``t2vlm_paper``: the same h0 and episode with the paper's filter (``motion=paper``:
+  Algorithm 1 exactly);
+- ``pf_random``: default filter + random h0;
+- ``pf_truth``: default filter + the ground truth of the first frame.
 
 The baselines without the filter:
 
@@ -32,15 +34,18 @@ from t2reward.v1 import reward_pb2 as pb
 from .dataset import Box, SceneDataset, Trajectory
 from .noise import NoiseLevel, perturb_frames, perturb_initial, rng_for, wrong_answers
 
-METHODS = ("t2vlm", "pf_random", "pf_truth", "vlm_score", "geometry")
+METHODS = ("t2vlm", "t2vlm_paper", "pf_random", "pf_truth", "vlm_score", "geometry")
 METHOD_NAMES = {
     "t2vlm": "T²-VLM (filter + VQA init)",
+    "t2vlm_paper": "T²-VLM, paper's filter",
     "pf_random": "Filter + random init",
     "pf_truth": "Filter + ground-truth init",
     "vlm_score": "VLM-score (no filter)",
     "geometry": "Geometry only (no filter)",
 }
-FILTER_METHODS = ("t2vlm", "pf_random", "pf_truth")
+FILTER_METHODS = ("t2vlm", "t2vlm_paper", "pf_random", "pf_truth")
+METHOD_FILTER = {"t2vlm_paper": {"motion": "paper"}}
+"""Filter settings a method sends beyond the run's own."""
 
 
 def setup_queries(method: str, subgoals: int, frames: int) -> int:
@@ -52,7 +57,7 @@ def setup_queries(method: str, subgoals: int, frames: int) -> int:
     if method == "vlm_score":
         return subgoals * frames
     base = 2 + 2 * subgoals
-    return base + subgoals if method == "t2vlm" else base
+    return base + subgoals if method in ("t2vlm", "t2vlm_paper") else base
 
 
 @dataclass
@@ -77,6 +82,15 @@ class TrajectoryResult:
     rules_h0: list[bool]
     queries: dict[str, int]
     subgoals: list[str] = field(default_factory=list)
+    decisions: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    """frames: whether the frame is a decision."""
+    start: dict[str, np.ndarray] = field(default_factory=dict)
+    """method -> the estimate the first decision's reward is measured from (the
+    settled h_hat of a filter method; the initial answers of the others)."""
+    rewards: dict[str, np.ndarray] = field(default_factory=dict)
+    """method -> the reward of every decision, in ``signed`` mode (the server's for
+    filter methods; the change in the count of satisfied answers for the others)."""
+    initial_truth: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
 
 def plan_overrides(plan: pb.Plan, initial_status: list[bool]) -> pb.PlanOverrides:
@@ -166,43 +180,59 @@ def run_trajectory(
         "pf_random": (rng_for(level, dataset.scene, trajectory.id, "random-init").random(n_subgoals) < 0.5).tolist(),
         "pf_truth": list(trajectory.initial_truth),
     }
+    initial_status["t2vlm_paper"] = initial_status["t2vlm"]
     options = {"seed": 1_000_003 * (trajectory.id + 1), "trace_length": n_frames, **(filter_options or {})}
     messages = frame_messages(frames, decisions)
+    is_decision = np.array(decisions, dtype=bool)
 
     h_hat: dict[str, np.ndarray] = {}
+    start: dict[str, np.ndarray] = {}
+    rewards: dict[str, np.ndarray] = {}
     observed = np.zeros((n_frames, n_subgoals), dtype=bool)
     geometry_raw = np.zeros((n_frames, n_subgoals), dtype=bool)
     for method in FILTER_METHODS:
-        episode = open_planned(client, dataset, initial, plan, initial_status[method], method, **options)
+        h0 = initial_status[method]
+        method_options = {**options, **METHOD_FILTER.get(method, {})}
+        episode = open_planned(client, dataset, initial, plan, h0, method, **method_options)
         with episode:
+            start[method] = np.array(list(episode.get().h_hat))
+            updates = []
             if method == "t2vlm":
                 # Frame by frame, reading what the affordances measured in each.
                 rows = []
                 for t, message in enumerate(messages):
-                    rows.append(list(client.push_frames(episode.id, [message]).h_hat))
+                    reply = client.push_frames(episode.id, [message])
+                    rows.append(list(reply.h_hat))
+                    updates += reply.updates
                     for i, evidence in enumerate(episode.get().last_evidence):
                         observed[t, i] = evidence.observed
                         geometry_raw[t, i] = evidence.observed and evidence.d1 < evidence.d0
                 h_hat[method] = np.array(rows)
             else:
-                for start in range(0, len(messages), 1000):
-                    client.push_frames(episode.id, messages[start : start + 1000])
+                for begin in range(0, len(messages), 1000):
+                    updates += client.push_frames(episode.id, messages[begin : begin + 1000]).updates
                 trace = episode.get(include_trace=True).trace
                 h_hat[method] = np.array([list(row.h_hat) for row in trace])
+            rewards[method] = np.array([u.reward for u in updates])
         if h_hat[method].shape != truth.shape:
             raise AssertionError(f"{method}: h_hat {h_hat[method].shape} for truth {truth.shape}")
+        if len(rewards[method]) != int(is_decision.sum()):
+            raise AssertionError(f"{method}: {len(rewards[method])} rewards for {int(is_decision.sum())} decisions")
 
     threshold = (filter_options or {}).get("completion_threshold", 0.5)
     estimates = {m: h_hat[m] > threshold for m in FILTER_METHODS}
-    estimates["vlm_score"] = wrong_answers(
-        truth, level.vqa_error, rng_for(level, dataset.scene, trajectory.id, "score")
-    )
+    score_rng = rng_for(level, dataset.scene, trajectory.id, "score")
+    estimates["vlm_score"] = wrong_answers(truth, level.vqa_error, score_rng)
+    start["vlm_score"] = wrong_answers(np.array(trajectory.initial_truth, dtype=bool), level.vqa_error, score_rng)
     geometry = np.zeros_like(truth)
     previous = np.array(rules_h0, dtype=bool)
     for t in range(n_frames):
         previous = np.where(observed[t], geometry_raw[t], previous)
         geometry[t] = previous
     estimates["geometry"] = geometry
+    start["geometry"] = np.array(rules_h0, dtype=bool)
+    for method in ("vlm_score", "geometry"):
+        rewards[method] = count_rewards(start[method], estimates[method][is_decision])
 
     return TrajectoryResult(
         scene=dataset.scene,
@@ -217,7 +247,19 @@ def run_trajectory(
         rules_h0=rules_h0,
         queries={m: setup_queries(m, n_subgoals, n_frames) for m in METHODS},
         subgoals=[s.text for s in plan.subgoals],
+        decisions=is_decision,
+        start=start,
+        rewards=rewards,
+        initial_truth=np.array(trajectory.initial_truth, dtype=bool),
     )
+
+
+def count_rewards(start: np.ndarray, answers: np.ndarray) -> np.ndarray:
+    """The ``signed`` reward of a method that answers yes/no per subgoal: the change of
+    the share of satisfied answers since the previous decision (``start`` before the
+    first)."""
+    shares = np.concatenate([[np.mean(start)], answers.mean(axis=1)])
+    return np.diff(shares)
 
 
 @dataclass

@@ -111,6 +111,7 @@ def chart(summary: dict, levels: list[str], scenes: list[str], path: Path) -> No
 
     colours = {
         "t2vlm": "#2e8b57",
+        "t2vlm_paper": "#98df8a",
         "pf_random": "#e6b800",
         "pf_truth": "#1f77b4",
         "vlm_score": "#d62728",
@@ -157,12 +158,12 @@ def diagnostics_table(summary: dict, levels: list[str], scenes: list[str]) -> st
     how many frames the filter takes to follow a change."""
     rows = [
         "| Scene | noise | rules h0 = truth (%) | targets observed (%) | relation = truth where observed (%) "
-        "| frames to follow a change: T²-VLM / GT init / geometry (mean, median) "
+        "| frames to follow a change (1 = on the frame of the change): T²-VLM / GT init / geometry (mean, median) "
         "| frames to correct a wrong h0: T²-VLM / random init (mean, median) |",
         "|---|---|---:|---:|---:|---|---|",
     ]
 
-    def lag(entry: dict, method: str, key: str = "catch_up_frames") -> str:
+    def lag(entry: dict, method: str, key: str = "follow_frames") -> str:
         c = entry["methods"][method][key]
         return "–" if c["mean"] is None else f"{c['mean']:.1f}, {c['median']:.0f}"
 
@@ -193,4 +194,38 @@ def policy_table(summary: dict, levels: list[str], scenes: list[str]) -> str:
                 for m in METHODS
             ]
             rows.append(f"| {SCENE_NAMES[scene]} | {level} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+DECISION_METHODS = ("t2vlm", "t2vlm_paper", "vlm_score", "geometry")
+
+
+def decision_table(summary: dict, levels: list[str], scenes: list[str]) -> str:
+    """What the agent is paid on: per method, accuracy over all frames and at the
+    decision frames, the share of rewards whose sign matches the truth's change, the
+    frames to follow a change, and how far a random policy's summed rewards are from
+    the truth's net progress."""
+    header = (
+        "| Scene | noise | method | frames acc. (%) | decision acc. (%) | reward sign right (%) "
+        "| follow a change: median, mean, within 2 (%) | random policy: sum of rewards − truth (mean, mean abs) |"
+    )
+    rows = [header, "|---|---|---|---:|---:|---:|---|---|"]
+    for scene in scenes:
+        for level in levels:
+            methods = summary["scenes"][scene][level]["methods"]
+            for method in DECISION_METHODS:
+                m = methods[method]
+                follow = m["follow_frames"]
+                follow_text = (
+                    "–"
+                    if follow["mean"] is None
+                    else f"{follow['median']:.0f}, {follow['mean']:.2f}, {_pct(follow['within_2'])}"
+                )
+                bias = m["random_reward_sum_error"]
+                name = f"**{METHOD_NAMES[method]}**" if method == "t2vlm" else METHOD_NAMES[method]
+                rows.append(
+                    f"| {SCENE_NAMES.get(scene, scene)} | {level} | {name} | {_pct(m['accuracy'])} | "
+                    f"{_pct(m['decision_accuracy'])} | {_pct(m['sign_agreement'])} | {follow_text} | "
+                    f"{bias['mean']:+.3f}, {bias['mean_abs']:.3f} |"
+                )
     return "\n".join(rows)

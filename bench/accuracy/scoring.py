@@ -125,3 +125,49 @@ def h0_correction_frames(results: list[TrajectoryResult], method: str) -> list[i
             if agreed.size:
                 frames.append(int(agreed[0]))
     return frames
+
+
+def decision_accuracy(results: list[TrajectoryResult], method: str) -> float:
+    """The share of subgoal-decisions whose thresholded estimate at the decision frame
+    equals the truth: what the reward of that step is computed from."""
+    right = sum(int((r.estimates[method][r.decisions] == r.truth[r.decisions]).sum()) for r in results)
+    total = sum(int(r.truth[r.decisions].size) for r in results)
+    return right / total if total else float("nan")
+
+
+def true_changes(result: TrajectoryResult) -> np.ndarray:
+    """Per decision, the truth's net progress since the previous decision (the initial
+    truth before the first), with equal subgoal weights: what a ``signed`` reward
+    should pay."""
+    at_decisions = result.truth[result.decisions].astype(float)
+    before = np.vstack([result.initial_truth.astype(float)[None, :], at_decisions[:-1]])
+    return (at_decisions - before).mean(axis=1)
+
+
+def sign_agreement(results: list[TrajectoryResult], method: str) -> float:
+    """The share of decisions whose reward moves the way the truth did: up, down, or
+    (within half a subgoal's weight) not at all."""
+    right = total = 0
+    for r in results:
+        truth = true_changes(r)
+        reward = r.rewards[method]
+        tolerance = 0.5 / r.truth.shape[1]
+        predicted = np.where(reward > tolerance, 1, np.where(reward < -tolerance, -1, 0))
+        right += int((predicted == np.sign(truth)).sum())
+        total += len(truth)
+    return right / total if total else float("nan")
+
+
+def reward_sum_error(results: list[TrajectoryResult], method: str, policy: str = "random") -> dict[str, float]:
+    """Over ``policy``'s trajectories: the sum of a trajectory's rewards minus the
+    truth's net progress over its decisions (mean, and mean of the absolute value)."""
+    errors = [float(r.rewards[method].sum() - true_changes(r).sum()) for r in results if r.policy == policy]
+    if not errors:
+        return {"mean": float("nan"), "mean_abs": float("nan")}
+    return {"mean": float(np.mean(errors)), "mean_abs": float(np.mean(np.abs(errors)))}
+
+
+def follow_frames(results: list[TrajectoryResult], method: str) -> list[int]:
+    """``catch_up_frames`` counted from 1: the estimate agreeing on the frame of the
+    change itself is 1 frame to follow it."""
+    return [lag + 1 for lag in catch_up_frames(results, method)]

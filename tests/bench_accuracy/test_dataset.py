@@ -5,15 +5,23 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bench.accuracy.dataset import DATA_DIR, load, load_scene, path_for, save
+from bench.accuracy.dataset import DATA_DIR, SPLITS, TIMINGS, load, load_scene, path_for, save, split_dir
 from t2reward.envs import SCENES
+
+RUNS = [(split, timing) for split in SPLITS for timing in TIMINGS]
 
 
 @pytest.mark.parametrize("scene", list(SCENES))
-def test_each_scene_has_25_expert_25_random_and_a_do_undo_trajectory(scene):
-    dataset = load_scene(scene)
+@pytest.mark.parametrize(("split", "timing"), RUNS)
+def test_each_scene_has_its_expert_random_and_do_undo_trajectories(scene, split, timing):
+    dataset = load_scene(scene, split_dir(split, timing))
     assert dataset.scene == scene and dataset.image_size == (640, 480)
-    assert [len(dataset.by_policy(p)) for p in ("expert", "random", "do_undo")] == [25, 25, 1]
+    assert dataset.generator["seed"] == SPLITS[split]
+    assert dataset.frames_per_step == 4 + TIMINGS[timing]
+    g = dataset.generator
+    expected = [g["expert"], g["trajectories"] - g["expert"], 1]
+    assert [len(dataset.by_policy(p)) for p in ("expert", "random", "do_undo")] == expected
+    assert g["expert"] >= 10 and g["trajectories"] - g["expert"] >= 10
     n = len(dataset.subgoals)
     for t in dataset.trajectories:
         assert len(t.frames) == len(t.truth) > 0
@@ -28,8 +36,22 @@ def test_each_scene_has_25_expert_25_random_and_a_do_undo_trajectory(scene):
 
 
 def test_the_files_stay_small():
-    total = sum(path_for(scene).stat().st_size for scene in SCENES)
+    total = sum(path_for(scene, split_dir(*run)).stat().st_size for scene in SCENES for run in RUNS)
     assert total < 1 << 20, f"{total} bytes"
+
+
+def test_the_splits_share_no_layout():
+    for scene in SCENES:
+        seeds = [
+            {t.seed for t in load_scene(scene, split_dir(split, "rest")).trajectories}
+            for split in ("tuning", "held-out")
+        ]
+        assert not seeds[0] & seeds[1], scene
+        images = [
+            {t.image_sha256 for t in load_scene(scene, split_dir(split, "rest")).trajectories}
+            for split in ("tuning", "held-out")
+        ]
+        assert not images[0] & images[1], scene
 
 
 def test_save_load_round_trips_byte_for_byte(tmp_path):
@@ -41,10 +63,11 @@ def test_save_load_round_trips_byte_for_byte(tmp_path):
 
 
 @pytest.mark.parametrize("scene", list(SCENES))
-def test_the_dataset_was_recorded_from_the_current_scenes(scene):
+@pytest.mark.parametrize(("split", "timing"), RUNS)
+def test_the_dataset_was_recorded_from_the_current_scenes(scene, split, timing):
     from bench.accuracy.generate import scene_fingerprint
 
-    recorded = load_scene(scene).generator.get("scene_sha256")
+    recorded = load_scene(scene, split_dir(split, timing)).generator.get("scene_sha256")
     assert recorded == scene_fingerprint(scene), (
         f"the {scene} scene (python/t2reward/envs) changed since its dataset was recorded: regenerate it "
         f"with `python -m bench.accuracy.generate --scenes {scene}` and rerun `python -m bench.accuracy`"
@@ -71,5 +94,7 @@ def test_the_generator_reproduces_a_stored_trajectory():
     )
 
 
-def test_data_dir_holds_only_the_scenes():
-    assert sorted(p.name for p in DATA_DIR.iterdir()) == sorted(f"{s}.json.gz" for s in SCENES)
+def test_data_dir_holds_only_the_splits_and_their_scenes():
+    assert sorted(p.name for p in DATA_DIR.iterdir()) == sorted(SPLITS)
+    for split, timing in RUNS:
+        assert sorted(p.name for p in split_dir(split, timing).iterdir()) == sorted(f"{s}.json.gz" for s in SCENES)

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 import t2reward
-from bench.accuracy.dataset import load_scene
+from bench.accuracy.dataset import load_scene, split_dir
 from bench.accuracy.harness import evaluate, markdown, select, summarise
 from bench.accuracy.methods import METHODS, run_do_undo
 from bench.accuracy.noise import LEVELS
+from bench.accuracy.scoring import decision_accuracy, follow_frames
 
 SCENE = "StackTower-v0"
 
@@ -45,6 +46,8 @@ def test_every_method_reports_an_accuracy_in_0_1(clean_results):
         "command": "test",
         "date": "today",
         "binary": "t2reward",
+        "split": "tuning",
+        "timing": "rest",
         "levels": {"clean": {"description": LEVELS["clean"].describe()}},
         "scenes": {SCENE: {"clean": summary}},
     }
@@ -73,3 +76,29 @@ def test_signed_rewards_do_not_pay_for_undoing(client):
     # Each of the 12 changes moves one of three equally weighted subgoals by about 1.
     assert absolute.total_reward > 0.5 * 12 / 3
     assert abs(signed.total_reward) < 0.5 / 3
+
+
+@pytest.fixture(scope="module")
+def tracker_like_results(client):
+    """Two trajectories of each policy of a four-subgoal scene whose decisions fall
+    where the motion ends, under time-correlated tracker errors (drift, lasting swaps,
+    occlusion runs, lone false frames)."""
+    dataset = load_scene("CleanupDesk-v0", split_dir("tuning", "no-rest"))
+    trajectories = select(dataset, 4)
+    return evaluate(client, dataset, LEVELS["tracker-like"], trajectories)
+
+
+def test_the_default_filter_beats_per_frame_geometry_on_correlated_noise(tracker_like_results):
+    results = tracker_like_results
+    frames = {m: sum((r.estimates[m] == r.truth).sum() for r in results) for m in ("t2vlm", "geometry")}
+    assert frames["t2vlm"] > frames["geometry"], frames
+    assert decision_accuracy(results, "t2vlm") >= decision_accuracy(results, "geometry")
+
+
+def test_the_papers_filter_follows_a_change_more_slowly_than_the_default(tracker_like_results):
+    default = follow_frames(tracker_like_results, "t2vlm")
+    paper = follow_frames(tracker_like_results, "t2vlm_paper")
+    assert len(default) >= 8 and len(paper) >= 8
+    assert np.median(default) == 1
+    assert np.median(paper) > np.median(default)
+    assert np.mean(paper) > np.mean(default)
