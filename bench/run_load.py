@@ -124,6 +124,12 @@ def main() -> int:
     parser.add_argument("--peer-duration", default="30s")
     parser.add_argument("--skip-build", action="store_true")
     parser.add_argument("--no-peer", action="store_true", help="measure the t2reward server only")
+    parser.add_argument(
+        "--motion",
+        choices=["paper", "switching", "server"],
+        default="paper",
+        help="the filter model of every episode (the numpy peer runs only the paper's)",
+    )
     parser.add_argument("--out", type=Path, default=REPO / "target" / "load-results.md")
     parser.add_argument("--json-out", type=Path, default=REPO / "target" / "load-results.jsonl")
     args = parser.parse_args()
@@ -137,6 +143,7 @@ def main() -> int:
     logs = REPO / "target" / "load-logs"
     logs.mkdir(parents=True, exist_ok=True)
     common = ["--connections", str(args.connections), "--client-threads", str(args.client_threads)]
+    common += ["--motion", args.motion]
     reports = []
     for episodes in args.episodes:
         for rep in range(args.repeat):

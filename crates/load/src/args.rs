@@ -71,6 +71,31 @@ pub struct LoadArgs {
     /// Print the report as one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
+    /// The filter model of every episode: the server's default, the paper's
+    /// Algorithm 1, or regime switching (a peer running Algorithm 1 wants `paper`).
+    #[arg(long, value_enum, default_value = "server")]
+    pub motion: Motion,
+}
+
+/// `--motion`: FilterSettings.motion of every episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Motion {
+    /// Leave it unset: the server's `[filter] motion`.
+    Server,
+    Paper,
+    Switching,
+}
+
+impl Motion {
+    /// The FilterSettings.motion value.
+    pub fn proto(self) -> t2reward_proto::v1::MotionModel {
+        use t2reward_proto::v1::MotionModel;
+        match self {
+            Self::Server => MotionModel::Unspecified,
+            Self::Paper => MotionModel::Paper,
+            Self::Switching => MotionModel::Switching,
+        }
+    }
 }
 
 /// Frames per second over all episodes.

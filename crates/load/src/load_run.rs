@@ -182,6 +182,7 @@ async fn open_episodes(
                 particles: Some(args.particles),
                 seed: Some(args.seed.wrapping_add(ordinal as u64)),
                 trace_length: args.trace_length,
+                motion: args.motion.proto() as i32,
                 ..pb::FilterSettings::default()
             };
             let mut request = tonic::Request::new(scene.open_request(filter));
