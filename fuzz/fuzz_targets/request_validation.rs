@@ -23,6 +23,7 @@ use prost::Message as _;
 use t2reward_affordance::ImageSize;
 use t2reward_filter::FilterConfig;
 use t2reward_proto::v1 as pb;
+use t2reward_server::config::FilterDefaults;
 use t2reward_server::episode::{Episode, EpisodeInit, FrameLimits};
 use t2reward_server::error::ServiceError;
 use t2reward_server::limits::Limits;
@@ -135,7 +136,8 @@ fn open(request: pb::OpenEpisodeRequest) {
     let deadline = tokio::time::Instant::now() + Duration::from_secs(5);
     let opened = runtime().block_on(async {
         // Inside the runtime: the setup reads tokio's clock.
-        t2reward_server::setup::open_episode(&planner, request, limits(), deadline).await
+        let defaults = FilterDefaults::default();
+        t2reward_server::setup::open_episode(&planner, request, limits(), &defaults, deadline).await
     });
     if let Ok((mut episode, _report)) = opened {
         let size = episode.image();
