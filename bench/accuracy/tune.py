@@ -16,6 +16,7 @@ import sys
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -24,8 +25,9 @@ from t2reward.envs import SCENES
 from t2reward.server_process import REPO, ServerProcess, find_binary
 
 from .dataset import TIMINGS, SceneDataset, Trajectory, load_scene, split_dir
-from .methods import frame_messages, noisy_trajectory, open_planned, rules_plan
+from .methods import count_rewards, frame_messages, noisy_trajectory, open_planned, rules_plan
 from .noise import LEVELS, NoiseLevel, rng_for, wrong_answers
+from .scoring import decision_accuracy, follow_frames, sign_agreement
 
 CACHE = Path(tempfile.gettempdir()) / "t2reward-tune"
 
@@ -88,39 +90,28 @@ def geometry(episode: dict) -> np.ndarray:
 
 
 def score(episodes: list[dict], estimates: list[np.ndarray], rewards: list[np.ndarray] | None) -> dict:
-    right = total = dec_right = dec_total = sign_right = sign_total = 0
-    follow = []
-    for episode, est, i in zip(episodes, estimates, itertools.count()):
-        truth = np.array(episode["truth"], dtype=bool)
+    """The harness's own scores (``scoring.py``) of one candidate over recorded episodes;
+    without ``rewards``, the estimates' counted rewards (as for geometry only)."""
+    results = []
+    for i, (episode, est) in enumerate(zip(episodes, estimates)):
         decisions = np.array(episode["decisions"], dtype=bool)
-        right += int((est == truth).sum())
-        total += truth.size
-        dec_right += int((est[decisions] == truth[decisions]).sum())
-        dec_total += int(truth[decisions].size)
-        at = truth[decisions].astype(float)
-        before = np.vstack([np.array(episode["initial_truth"], dtype=float)[None, :], at[:-1]])
-        change = (at - before).mean(axis=1)
-        if rewards is None:
-            start = np.array(episode["rules_h0"], dtype=float)
-            shares = np.concatenate([[start.mean()], est[decisions].mean(axis=1)])
-            reward = np.diff(shares)
-        else:
-            reward = rewards[i]
-        tol = 0.5 / truth.shape[1]
-        predicted = np.where(reward > tol, 1, np.where(reward < -tol, -1, 0))
-        sign_right += int((predicted == np.sign(change)).sum())
-        sign_total += len(change)
-        for s in range(truth.shape[1]):
-            changes = [t for t in range(1, len(truth)) if truth[t, s] != truth[t - 1, s]]
-            for j, begin in enumerate(changes):
-                end = changes[j + 1] if j + 1 < len(changes) else len(truth)
-                agreed = np.flatnonzero(est[begin:end, s] == truth[begin, s])
-                if agreed.size:
-                    follow.append(int(agreed[0]) + 1)
+        reward = count_rewards(np.array(episode["rules_h0"]), est[decisions]) if rewards is None else rewards[i]
+        results.append(
+            SimpleNamespace(
+                truth=np.array(episode["truth"], dtype=bool),
+                decisions=decisions,
+                initial_truth=np.array(episode["initial_truth"], dtype=bool),
+                policy=episode["policy"],
+                estimates={"candidate": est},
+                rewards={"candidate": reward},
+            )
+        )
+    follow = follow_frames(results, "candidate")
     return {
-        "frames": right / total,
-        "decisions": dec_right / dec_total,
-        "sign": sign_right / sign_total,
+        "frames": sum(int((r.estimates["candidate"] == r.truth).sum()) for r in results)
+        / sum(r.truth.size for r in results),
+        "decisions": decision_accuracy(results, "candidate"),
+        "sign": sign_agreement(results, "candidate"),
         "follow_median": float(np.median(follow)) if follow else float("nan"),
         "follow_mean": float(np.mean(follow)) if follow else float("nan"),
     }

@@ -34,6 +34,26 @@ pub fn column_mean(column: &[f32], weights: &[f64]) -> f64 {
     sum.clamp(0.0, 1.0)
 }
 
+/// The unweighted mean of one subgoal's particle values: the estimate of a subgoal
+/// that moved without evidence, whose weights are all equal.
+pub fn plain_mean(column: &[f32]) -> f64 {
+    (column_sum(column) / column.len() as f64).clamp(0.0, 1.0)
+}
+
+/// The sum of one subgoal's particle values in `f64`, in four running sums of a fixed
+/// order: the same bits on every run, without one long chain of dependent additions.
+pub(crate) fn column_sum(column: &[f32]) -> f64 {
+    let mut lanes = [0.0_f64; 4];
+    let mut chunks = column.chunks_exact(4);
+    for chunk in &mut chunks {
+        for (lane, &h) in lanes.iter_mut().zip(chunk) {
+            *lane += f64::from(h);
+        }
+    }
+    let rest: f64 = chunks.remainder().iter().map(|&h| f64::from(h)).sum();
+    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]) + rest
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

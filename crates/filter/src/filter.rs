@@ -5,7 +5,7 @@ use rand_pcg::Pcg64Mcg;
 
 use crate::activity::EvidenceActivity;
 use crate::config::{ConfigError, ConfigField, FilterConfig, MotionModel, UnobservedMotion};
-use crate::estimate::{column_mean, weighted_mean};
+use crate::estimate::{column_mean, plain_mean, weighted_mean};
 use crate::likelihood::Likelihood;
 use crate::motion::{ConstantVelocityMotion, GaussianNoise, RegimeSwitch};
 use crate::observation::{Observation, ObservationError, SubgoalDistances};
@@ -28,12 +28,9 @@ pub struct SubgoalFilter {
     motion: ConstantVelocityMotion,
     noise: GaussianNoise,
     likelihood: Likelihood,
-    // The regime switch of a subgoal at rest and of one that has just been moving;
     // `None` with the paper's motion.
-    switch: Option<(RegimeSwitch, RegimeSwitch)>,
+    switches: Option<Switches>,
     activity: EvidenceActivity,
-    // Particles set to the other end of h0 when settling; 0 with the paper's motion.
-    settle_switch: RegimeSwitch,
     unobserved_motion: UnobservedMotion,
     particles: Particles,
     weights: Vec<f64>,
@@ -41,6 +38,16 @@ pub struct SubgoalFilter {
     h_hat: Vec<f64>,
     rng: Pcg64Mcg,
     degenerate_weights: u64,
+}
+
+/// The switching model's regime switches: the share of a subgoal's particles that
+/// jumps each frame while its evidence is at rest and while it moves, and the share set
+/// to the other end of `h0` when settling.
+#[derive(Debug, Clone, Copy)]
+struct Switches {
+    at_rest: RegimeSwitch,
+    moving: RegimeSwitch,
+    settle: RegimeSwitch,
 }
 
 impl SubgoalFilter {
@@ -54,18 +61,15 @@ impl SubgoalFilter {
             motion: ConstantVelocityMotion::new(config.alpha),
             noise: GaussianNoise::new(config.beta),
             likelihood: Likelihood::from_config(config),
-            switch: match config.motion {
+            switches: match config.motion {
                 MotionModel::Paper => None,
-                MotionModel::Switching => Some((
-                    RegimeSwitch::new(config.switch_rate, k),
-                    RegimeSwitch::new(config.moving_switch_rate, k),
-                )),
+                MotionModel::Switching => Some(Switches {
+                    at_rest: RegimeSwitch::new(config.switch_rate, k),
+                    moving: RegimeSwitch::new(config.moving_switch_rate, k),
+                    settle: RegimeSwitch::new(config.initial_status_error, k),
+                }),
             },
             activity: EvidenceActivity::new(config.motion_threshold, h0.len()),
-            settle_switch: match config.motion {
-                MotionModel::Paper => RegimeSwitch::new(0.0, k),
-                MotionModel::Switching => RegimeSwitch::new(config.initial_status_error, k),
-            },
             unobserved_motion: config.unobserved_motion,
             particles: Particles::new(k, &start),
             weights: vec![1.0 / k as f64; k],
@@ -81,11 +85,12 @@ impl SubgoalFilter {
     /// changes.
     pub fn update(&mut self, observation: &Observation) -> Result<&[f64], ObservationError> {
         self.check_len(observation)?;
-        if self.switch.is_some() {
-            self.update_factored(observation);
-            self.activity.record(observation);
-        } else {
-            self.update_joint(observation);
+        match self.switches {
+            Some(switches) => {
+                self.update_factored(observation, switches);
+                self.activity.record(observation);
+            }
+            None => self.update_joint(observation),
         }
         Ok(&self.h_hat)
     }
@@ -115,30 +120,26 @@ impl SubgoalFilter {
     /// one joint weight, a subgoal with clear evidence would carry the particles of
     /// the others with it, and their estimates would drift whenever a switched
     /// particle happened to sit in a heavily weighted row.
-    fn update_factored(&mut self, observation: &Observation) {
+    fn update_factored(&mut self, observation: &Observation, switches: Switches) {
         let mut degenerate = false;
         for (i, entry) in observation.entries().iter().enumerate() {
             match entry {
                 None if self.unobserved_motion == UnobservedMotion::Hold => {}
                 None => {
                     self.move_subgoal(i);
-                    let column = self.particles.current_column(i);
-                    let sum: f64 = column.iter().map(|&h| f64::from(h)).sum();
-                    self.h_hat[i] = (sum / column.len() as f64).clamp(0.0, 1.0);
+                    self.h_hat[i] = plain_mean(self.particles.current_column(i));
                 }
                 Some(d) => {
                     self.move_subgoal(i);
                     // A hidden target is no evidence of a change: only observed
                     // subgoals switch, more of them right after their evidence moved.
-                    if let Some((at_rest, moving)) = self.switch {
-                        let switch = if self.activity.moving(i) {
-                            moving
-                        } else {
-                            at_rest
-                        };
-                        let (current, previous, _) = self.particles.columns_and_scratch_mut(i);
-                        switch.apply(current, previous, self.rng.random());
-                    }
+                    let switch = if self.activity.moving(i) {
+                        switches.moving
+                    } else {
+                        switches.at_rest
+                    };
+                    let (current, previous, _) = self.particles.columns_and_scratch_mut(i);
+                    switch.apply(current, previous, self.rng.random());
                     degenerate |= self.observe_subgoal(i, *d);
                 }
             }
@@ -190,15 +191,14 @@ impl SubgoalFilter {
     /// paper's motion nothing changes: Algorithm 1 takes `h0` as given.
     pub fn settle(&mut self, observation: &Observation) -> Result<&[f64], ObservationError> {
         self.check_len(observation)?;
-        if self.switch.is_none() {
+        let Some(switches) = self.switches else {
             return Ok(&self.h_hat);
-        }
+        };
         let mut degenerate = false;
         for (i, entry) in observation.entries().iter().enumerate() {
             if let Some(d) = entry {
                 let (current, previous, _) = self.particles.columns_and_scratch_mut(i);
-                self.settle_switch
-                    .apply(current, previous, self.rng.random());
+                switches.settle.apply(current, previous, self.rng.random());
                 degenerate |= self.observe_subgoal(i, *d);
             }
         }

@@ -2,6 +2,7 @@
 //! calibrated factor this crate offers beside it ([`crate::LikelihoodModel`]).
 
 use crate::config::{FilterConfig, LikelihoodModel};
+use crate::estimate::column_sum;
 use crate::observation::{Observation, SubgoalDistances};
 use crate::particles::Particles;
 use crate::resampling::WeightStatus;
@@ -69,18 +70,7 @@ impl Likelihood {
     ) -> WeightStatus {
         debug_assert_eq!(weights.len(), column.len());
         let (offset, slope) = self.line(d);
-        // Four running sums in a fixed order: the same bits on every run, without one
-        // long chain of dependent additions.
-        let mut lanes = [0.0_f64; 4];
-        let mut chunks = column.chunks_exact(4);
-        for chunk in &mut chunks {
-            for (lane, &h) in lanes.iter_mut().zip(chunk) {
-                *lane += f64::from(h);
-            }
-        }
-        let rest: f64 = chunks.remainder().iter().map(|&h| f64::from(h)).sum();
-        let sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]) + rest;
-        let total = column.len() as f64 * offset + slope * sum;
+        let total = column.len() as f64 * offset + slope * column_sum(column);
         if !(total.is_finite() && total > 0.0) {
             weights.fill(1.0 / column.len() as f64);
             return WeightStatus::Degenerate;
