@@ -24,15 +24,18 @@ use t2reward_affordance::ImageSize;
 use t2reward_filter::FilterConfig;
 use t2reward_proto::v1 as pb;
 use t2reward_server::config::FilterDefaults;
-use t2reward_server::episode::{Episode, EpisodeInit, FrameLimits};
-use t2reward_server::error::ServiceError;
-use t2reward_server::limits::Limits;
+use t2reward_server::core::episode::{Episode, EpisodeInit};
+use t2reward_server::core::error::{FieldPath, ServiceError};
+use t2reward_server::grpc::convert;
+use t2reward_server::grpc::service::apply_frame;
+use t2reward_server::grpc::validate;
+use t2reward_server::limits::RequestLimits;
 use t2reward_vlm::RulesPlanner;
 use t2reward_vlm::plan::{Plan, Subgoal};
 
-fn limits() -> &'static Limits {
-    static LIMITS: OnceLock<Limits> = OnceLock::new();
-    LIMITS.get_or_init(Limits::default)
+fn limits() -> &'static RequestLimits {
+    static LIMITS: OnceLock<RequestLimits> = OnceLock::new();
+    LIMITS.get_or_init(RequestLimits::default)
 }
 
 fn runtime() -> &'static tokio::runtime::Runtime {
@@ -46,13 +49,6 @@ fn runtime() -> &'static tokio::runtime::Runtime {
             Err(error) => panic!("tokio runtime: {error}"),
         }
     })
-}
-
-fn frame_limits() -> FrameLimits {
-    FrameLimits {
-        max_detections: limits().max_detections_per_frame,
-        max_label_bytes: limits().max_label_bytes,
-    }
 }
 
 /// A fresh episode: the red cube must end inside the red bowl, on a 640x480 image.
@@ -79,10 +75,8 @@ fn inside_episode() -> Episode {
             ..FilterConfig::default()
         },
         trace_length: 64,
-        initial_detections: Vec::new(),
-        limits: frame_limits(),
     };
-    match Episode::new(init) {
+    match Episode::new(init, &[]) {
         Ok(episode) => episode,
         Err(error) => panic!("the fixed episode: {error}"),
     }
@@ -90,8 +84,8 @@ fn inside_episode() -> Episode {
 
 /// Applies `frame`; on error the episode's whole view must be unchanged.
 fn apply_checked(episode: &mut Episode, frame: &pb::Frame) -> bool {
-    let before = episode.describe(true);
-    match episode.apply(frame) {
+    let before = convert::describe(episode, true);
+    match apply_frame(episode, frame, limits()) {
         Ok(update) => {
             if let Some(update) = update {
                 assert!(update.reward.is_finite(), "reward {}", update.reward);
@@ -115,7 +109,7 @@ fn apply_checked(episode: &mut Episode, frame: &pb::Frame) -> bool {
             );
             assert_eq!(
                 before,
-                episode.describe(true),
+                convert::describe(episode, true),
                 "a rejected frame changed the episode: {error}"
             );
             false
@@ -137,7 +131,8 @@ fn open(request: pb::OpenEpisodeRequest) {
     let opened = runtime().block_on(async {
         // Inside the runtime: the setup reads tokio's clock.
         let defaults = FilterDefaults::default();
-        t2reward_server::setup::open_episode(&planner, request, limits(), &defaults, deadline).await
+        t2reward_server::grpc::setup::open_episode(&planner, request, limits(), &defaults, deadline)
+            .await
     });
     if let Ok((mut episode, _report)) = opened {
         let size = episode.image();
@@ -176,8 +171,8 @@ fuzz_target!(|data: &[u8]| {
     }
     if let Ok(request) = pb::PushFramesRequest::decode(data) {
         // The server checks the count first, then applies in order until one fails.
-        if Limits::count(
-            "frames",
+        if validate::count(
+            FieldPath::new("frames"),
             request.frames.len(),
             limits().max_frames_per_request,
         )

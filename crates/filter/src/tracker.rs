@@ -123,6 +123,11 @@ impl EpisodeTracker {
         self.filter.h_hat()
     }
 
+    /// The per-subgoal change of `h_hat` at the last decision (zeros before the first).
+    pub fn delta(&self) -> &[f64] {
+        &self.delta
+    }
+
     /// Whether every subgoal's current `h_hat` exceeds the completion threshold.
     pub fn done(&self) -> bool {
         all_above(self.filter.h_hat(), self.config.completion_threshold)

@@ -14,8 +14,8 @@ use figment::providers::{Env, Format, Serialized, Toml};
 use serde::{Deserialize, Serialize};
 use t2reward_vlm::config::{BackendKind, VlmConfig};
 
-use crate::auth::AuthSettings;
-use crate::limits::Limits;
+use crate::grpc::auth::AuthSettings;
+use crate::limits::RequestLimits;
 
 /// Top-level keys that the environment may set; other `T2REWARD_*` variables (the VLM
 /// API key, client-side settings) are not configuration and are left alone.
@@ -46,7 +46,7 @@ pub struct Config {
     /// The VLM that plans episodes (`rules`, the offline planner, by default).
     pub vlm: VlmConfig,
     /// Bounds on what one request may carry.
-    pub limits: Limits,
+    pub limits: RequestLimits,
     /// Bearer-token authentication (off without tokens).
     pub auth: AuthSettings,
     /// TLS for the gRPC port (off without a certificate).
@@ -117,7 +117,7 @@ impl Default for Config {
             episodes: EpisodeSettings::default(),
             shutdown: ShutdownSettings::default(),
             vlm: VlmConfig::default(),
-            limits: Limits::default(),
+            limits: RequestLimits::default(),
             auth: AuthSettings::default(),
             tls: TlsSettings::default(),
             filter: FilterDefaults::default(),

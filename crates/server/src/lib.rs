@@ -1,24 +1,19 @@
 //! The t2reward service: the `t2reward.v1.RewardService` gRPC API over an
-//! [`registry::EpisodeRegistry`] of open episodes, with gRPC health, reflection (v1 and
+//! [`core::registry::EpisodeRegistry`] of open episodes, with gRPC health, reflection (v1 and
 //! v1alpha) and Prometheus metrics on their own HTTP port.
 //!
 //! Start one in-process with [`server::BoundServer::bind`] then
 //! [`server::BoundServer::start`]; the `t2reward` binary does the same from the
 //! command line ([`cli`]), layering its configuration as [`config`] describes.
 
+pub mod core;
+pub mod grpc;
+
 pub mod affordance_tool;
-pub mod auth;
 pub mod cli;
 pub mod config;
-pub mod convert;
-pub mod episode;
-pub mod error;
 pub mod health;
 pub mod limits;
 pub mod metrics;
-pub mod registry;
 pub mod server;
-pub mod service;
-pub mod setup;
 pub mod telemetry;
-pub mod trace;

@@ -1,14 +1,13 @@
 //! Bounds on what one request may carry. Each is configurable (`[limits]` in the config
 //! file, `T2REWARD_LIMITS__*` in the environment); exceeding one is INVALID_ARGUMENT
-//! (or RESOURCE_EXHAUSTED for sizes) with a message naming the field and the limit.
+//! (or RESOURCE_EXHAUSTED for sizes) with a message naming the field and the limit;
+//! `grpc::validate` holds requests to them.
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::ServiceError;
-
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
-pub struct Limits {
+pub struct RequestLimits {
     /// Encoded image size (OpenEpisode, Recheck), bytes.
     pub max_image_bytes: usize,
     /// Decoded image size, width x height.
@@ -32,7 +31,7 @@ pub struct Limits {
     pub max_request_label_bytes: usize,
 }
 
-impl Default for Limits {
+impl Default for RequestLimits {
     fn default() -> Self {
         Self {
             max_image_bytes: 16 * 1024 * 1024,
@@ -50,7 +49,7 @@ impl Default for Limits {
     }
 }
 
-impl Limits {
+impl RequestLimits {
     /// The bounds the setup pipeline holds a VLM's plan to.
     pub fn plan_limits(&self) -> t2reward_vlm::plan::PlanLimits {
         t2reward_vlm::plan::PlanLimits {
@@ -64,27 +63,5 @@ impl Limits {
     /// for the rest of the request.
     pub fn max_message_bytes(&self) -> usize {
         self.max_image_bytes.saturating_add(1024 * 1024)
-    }
-
-    /// INVALID_ARGUMENT when `count` items of `field` exceed `max`.
-    pub fn count(field: &str, count: usize, max: usize) -> Result<(), ServiceError> {
-        if count > max {
-            return Err(ServiceError::invalid(
-                field,
-                format!("has {count} entries, at most {max} allowed"),
-            ));
-        }
-        Ok(())
-    }
-
-    /// INVALID_ARGUMENT when `text` of `field` is longer than `max` bytes.
-    pub fn bytes(field: &str, text: &str, max: usize) -> Result<(), ServiceError> {
-        if text.len() > max {
-            return Err(ServiceError::invalid(
-                field,
-                format!("is {} bytes long, at most {max} allowed", text.len()),
-            ));
-        }
-        Ok(())
     }
 }

@@ -1,11 +1,12 @@
-//! Prometheus metrics: the names this server records, the process-wide recorder, and
-//! the `/metrics` HTTP endpoint that serves them on a listener bound by the caller.
+//! Prometheus metrics: every series this server records, each behind a typed function,
+//! the process-wide recorder, and the `/metrics` HTTP endpoint that serves them on a
+//! listener bound by the caller.
 //!
 //! Names carry their unit (`_seconds`, `_total`); label values come from small fixed
 //! sets (method, code, reason, stage, backend, outcome, kind) so series stay bounded.
 
 use std::sync::OnceLock;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use axum::Router;
 use axum::http::header;
@@ -65,6 +66,7 @@ pub fn handle() -> &'static PrometheusHandle {
     })
 }
 
+/// Registers the HELP text and unit of every series, the VLM crate's included.
 fn describe() {
     metrics::describe_histogram!(
         RPC_DURATION,
@@ -72,6 +74,10 @@ fn describe() {
         "Duration of gRPC calls by method and status code."
     );
     metrics::describe_gauge!(EPISODES_ACTIVE, "Episodes open now.");
+    metrics::describe_gauge!(
+        EPISODES_LIMIT,
+        "Episodes that may be open at once (setups in progress included)."
+    );
     metrics::describe_counter!(EPISODES_OPENED, "Episodes opened.");
     metrics::describe_counter!(
         EPISODES_CLOSED,
@@ -84,12 +90,68 @@ fn describe() {
         metrics::Unit::Seconds,
         "In-process cost of applying one frame."
     );
+    metrics::describe_counter!(
+        AFFORDANCE_ERRORS,
+        "Affordance evaluations that were undefined on a frame, by kind."
+    );
+    metrics::describe_counter!(
+        DEGENERATE_WEIGHTS,
+        "Filter steps whose particle weights all vanished (reset to uniform)."
+    );
+    metrics::describe_counter!(
+        AUTH_FAILURES,
+        "Calls refused by bearer-token authentication, by reason (missing, invalid)."
+    );
+    t2reward_vlm::metrics::describe();
 }
 
 /// Records one finished call of `method` with its gRPC code.
-pub fn record_rpc(method: &'static str, started: Instant, code: tonic::Code) {
+pub fn rpc_duration(method: &'static str, code: tonic::Code, took: Duration) {
     metrics::histogram!(RPC_DURATION, "method" => method, "code" => code_label(code))
-        .record(started.elapsed().as_secs_f64());
+        .record(took.as_secs_f64());
+}
+
+/// The number of episodes open now.
+pub fn episodes_active(open: usize) {
+    metrics::gauge!(EPISODES_ACTIVE).set(open as f64);
+}
+
+/// The configured limit on open episodes.
+pub fn episodes_limit(max_open: usize) {
+    metrics::gauge!(EPISODES_LIMIT).set(max_open as f64);
+}
+
+pub fn episode_opened() {
+    metrics::counter!(EPISODES_OPENED).increment(1);
+}
+
+/// `count` episodes ended for `reason` (`closed`, `expired`, `shutdown`).
+pub fn episodes_closed(reason: &'static str, count: usize) {
+    metrics::counter!(EPISODES_CLOSED, "reason" => reason).increment(count as u64);
+}
+
+/// One frame applied in `took`; `decision` when it was answered with a reward.
+pub fn frame_applied(decision: bool, took: Duration) {
+    metrics::counter!(FRAMES).increment(1);
+    if decision {
+        metrics::counter!(DECISIONS).increment(1);
+    }
+    metrics::histogram!(FRAME_DURATION).record(took.as_secs_f64());
+}
+
+/// An affordance undefined on a frame, by the evaluator's kind.
+pub fn affordance_error(kind: &'static str) {
+    metrics::counter!(AFFORDANCE_ERRORS, "kind" => kind).increment(1);
+}
+
+/// A filter step whose weights all vanished.
+pub fn degenerate_weights() {
+    metrics::counter!(DEGENERATE_WEIGHTS).increment(1);
+}
+
+/// A call refused by authentication (`missing` or `invalid` credentials).
+pub fn auth_failure(reason: &'static str) {
+    metrics::counter!(AUTH_FAILURES, "reason" => reason).increment(1);
 }
 
 /// The canonical upper-snake name of a code (as grpc-go and Prometheus users expect).

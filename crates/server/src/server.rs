@@ -18,9 +18,9 @@ use tonic::service::interceptor::InterceptedService;
 use tonic::transport::server::TcpIncoming;
 use tonic::transport::{Certificate, Identity, ServerTlsConfig};
 
-use crate::auth::BearerAuth;
 use crate::config::{Config, ShutdownSettings, TlsSettings};
-use crate::service::{AppState, RewardApi};
+use crate::grpc::auth::{AuthError, BearerAuth};
+use crate::grpc::service::{AppState, RewardApi};
 
 /// The gRPC service name health reports on, besides the overall "" entry.
 const REWARD_SERVICE_NAME: &str = "t2reward.v1.RewardService";
@@ -43,7 +43,7 @@ pub enum StartError {
     #[error("VLM configuration: {0}")]
     Vlm(#[from] t2reward_vlm::config::ConfigError),
     #[error(transparent)]
-    Auth(#[from] crate::auth::AuthError),
+    Auth(#[from] AuthError),
     #[error("TLS: {0}")]
     Tls(String),
 }
@@ -142,7 +142,7 @@ impl BoundServer {
         };
         let metrics_stop = CancellationToken::new();
         let metrics_task = tokio::spawn(crate::metrics::serve(self.metrics, metrics_stop.clone()));
-        let sweep_task = tokio::spawn(crate::service::sweep_idle(Arc::clone(&state)));
+        let sweep_task = tokio::spawn(crate::grpc::service::sweep_idle(Arc::clone(&state)));
 
         let health_ready = health.clone();
         tokio::spawn(async move {

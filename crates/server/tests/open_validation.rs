@@ -148,3 +148,44 @@ async fn bad_open_requests_name_their_field() {
     );
     server.shutdown().await;
 }
+
+#[tokio::test]
+async fn filter_settings_out_of_range_cost_no_vlm_query() {
+    let vlm = t2reward_fake_vlm::FakeVlm::start().await;
+    let server = common::start_with_vlm(&vlm.openai_url(), |_| {}).await;
+    let mut client = common::client(&server).await;
+    let settings = |alpha| {
+        Some(pb::FilterSettings {
+            alpha: Some(alpha),
+            ..Default::default()
+        })
+    };
+    let message = rejected(
+        &mut client,
+        pb::OpenEpisodeRequest {
+            filter: settings(1.5),
+            ..common::place_same_color_episode()
+        },
+    )
+    .await;
+    assert_eq!(
+        message, "filter.alpha: expected a number in [0, 1], got 1.5",
+        "{message}"
+    );
+    assert_eq!(
+        vlm.requests(),
+        0,
+        "the settings were refused before any VLM stage"
+    );
+
+    // The same request with alpha in range is planned by the VLM.
+    client
+        .open_episode(pb::OpenEpisodeRequest {
+            filter: settings(0.5),
+            ..common::place_same_color_episode()
+        })
+        .await
+        .unwrap();
+    assert!(vlm.requests() > 0);
+    server.shutdown().await;
+}

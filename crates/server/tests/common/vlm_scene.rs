@@ -7,7 +7,7 @@ use t2reward_fake_vlm::FakeVlm;
 use t2reward_proto::v1 as pb;
 use t2reward_proto::v1::reward_service_client::RewardServiceClient;
 use t2reward_server::config::Config;
-use t2reward_server::error::ERROR_KIND_KEY;
+use t2reward_server::grpc::status::ERROR_KIND_KEY;
 use t2reward_server::server::ServerHandle;
 use tonic::Code;
 use tonic::transport::Channel;

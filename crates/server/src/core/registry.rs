@@ -3,7 +3,9 @@
 //! A sharded map keeps calls on different episodes from contending; each episode has
 //! its own mutex, held only for synchronous per-frame work (never across an await).
 //! Capacity is reserved before the (slow) setup runs, so concurrent opens cannot
-//! overshoot the limit, and an abandoned setup gives its place back on drop.
+//! overshoot the limit, and an abandoned setup gives its place back on drop. Whether an
+//! episode is alive (open, closed, expired, someone else's) is decided here alone, and
+//! the registry keeps the active-episodes gauge itself.
 
 use std::fmt;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
@@ -12,7 +14,8 @@ use std::time::{Duration, Instant};
 
 use dashmap::DashMap;
 
-use crate::error::{EndReason, ServiceError};
+use crate::core::error::{EndReason, ServiceError};
+use crate::metrics;
 
 /// An episode's id: 128 random bits, shown as 32 lowercase hex digits.
 #[derive(Clone, Copy, PartialEq, Eq, Hash)]
@@ -125,6 +128,7 @@ const MAX_REMEMBERED_ENDED: usize = 100_000;
 impl<T> EpisodeRegistry<T> {
     /// An empty registry holding at most `max_open` episodes.
     pub fn new(max_open: usize, remember_ended: Duration) -> Self {
+        metrics::episodes_limit(max_open);
         Self {
             episodes: DashMap::new(),
             ended: DashMap::new(),
@@ -178,6 +182,7 @@ impl<T> EpisodeRegistry<T> {
             state: Mutex::new(state),
         });
         self.episodes.insert(entry.id, Arc::clone(&entry));
+        self.report_active();
         entry
     }
 
@@ -212,6 +217,7 @@ impl<T> EpisodeRegistry<T> {
             Some((_, entry)) => {
                 self.open.fetch_sub(1, Ordering::AcqRel);
                 self.remember(id, reason);
+                self.report_active();
                 Ok(entry)
             }
             None if self.episodes.contains_key(&id) => {
@@ -241,19 +247,29 @@ impl<T> EpisodeRegistry<T> {
         }
         let window = self.remember_ended;
         self.ended.retain(|_, (_, at)| at.elapsed() <= window);
+        if !expired.is_empty() {
+            self.report_active();
+        }
         expired
     }
 
     /// Removes and returns every episode (used at shutdown).
     pub fn drain(&self) -> Vec<Arc<EpisodeEntry<T>>> {
         let ids: Vec<EpisodeId> = self.episodes.iter().map(|e| *e.key()).collect();
-        ids.into_iter()
+        let drained = ids
+            .into_iter()
             .filter_map(|id| self.episodes.remove(&id))
             .map(|(_, entry)| {
                 self.open.fetch_sub(1, Ordering::AcqRel);
                 entry
             })
-            .collect()
+            .collect();
+        self.report_active();
+        drained
+    }
+
+    fn report_active(&self) {
+        metrics::episodes_active(self.episodes.len());
     }
 
     fn remember(&self, id: EpisodeId, reason: EndReason) {

@@ -1,17 +1,19 @@
 //! Conversions between the wire types of `t2reward.v1` and the domain types of the
-//! filter, affordance and VLM crates. Wire values that the domain cannot hold are
-//! rejected here with INVALID_ARGUMENT naming the field.
+//! core, filter, affordance and VLM crates, both ways. Wire values that the domain
+//! cannot hold are rejected here with INVALID_ARGUMENT naming the field; range checks
+//! are `validate`'s.
 
-use t2reward_affordance::{ImageSize, Rect};
-use t2reward_filter::{
-    ConfigError, FilterConfig, LikelihoodModel, MotionModel, RewardMode, UnobservedMotion,
-};
+use t2reward_affordance::ImageSize;
+use t2reward_filter::{FilterConfig, LikelihoodModel, MotionModel, RewardMode, UnobservedMotion};
 use t2reward_proto::v1 as pb;
 use t2reward_vlm::plan::{Plan, PlanOverrides, SubgoalSpec};
 use t2reward_vlm::report::SetupReport;
 
 use crate::config::FilterDefaults;
-use crate::error::ServiceError;
+use crate::core::episode::{Episode, EpisodeCounters};
+use crate::core::error::ServiceError;
+use crate::core::frame::Decision;
+use crate::core::trace::TraceRow;
 
 /// Rows of h_hat kept for GetEpisode when the client does not say.
 pub const DEFAULT_TRACE_LENGTH: u32 = 1000;
@@ -20,7 +22,7 @@ pub const MAX_TRACE_LENGTH: u32 = 100_000;
 
 /// The filter settings of a request over the defaults of its motion model (the
 /// request's, else the server's `[filter] motion`); the seed is drawn when absent.
-/// Range checks happen when the filter is built (`filter_config_error` names the field).
+/// Range checks are `validate`'s (the filter's own, naming `filter.<field>`).
 pub fn filter_config(
     settings: Option<&pb::FilterSettings>,
     defaults: &FilterDefaults,
@@ -144,18 +146,6 @@ pub fn filter_config(
     Ok((config, trace_length))
 }
 
-/// A filter setting out of range, as INVALID_ARGUMENT naming `filter.<field>`.
-pub fn filter_config_error(error: &ConfigError) -> ServiceError {
-    let field = match error.field {
-        t2reward_filter::ConfigField::Subgoals => "plan.subgoals".to_owned(),
-        other => format!("filter.{}", other.name()),
-    };
-    ServiceError::invalid(
-        field,
-        format!("expected {}, got {}", error.expected, error.actual),
-    )
-}
-
 /// The settings in effect, every field filled in.
 pub fn filter_settings(
     config: &FilterConfig,
@@ -263,76 +253,96 @@ pub fn image_size(size: ImageSize) -> pb::ImageSize {
     }
 }
 
-/// How far outside the image a box may reach, as a multiple of the image size: objects
-/// at the border are partly outside, but a box a whole image away is a bug upstream.
-const OUTSIDE_MARGIN: f64 = 1.0;
-
-/// A detection's box, checked: finite, ordered (x1 < x2, y1 < y2) and not far outside
-/// the image. The error gives the offending sub-field (`""`, `".x1"`, ...) and what was
-/// wrong with it.
-pub fn rect(b: Option<&pb::BoundingBox>, image: ImageSize) -> Result<Rect, (&'static str, String)> {
-    let Some(b) = b else {
-        return Err(("", "missing".into()));
-    };
-    let (x1, y1, x2, y2) = (
-        f64::from(b.x1),
-        f64::from(b.y1),
-        f64::from(b.x2),
-        f64::from(b.y2),
-    );
-    for (name, value) in [(".x1", x1), (".y1", y1), (".x2", x2), (".y2", y2)] {
-        if !value.is_finite() {
-            return Err((name, format!("must be finite, got {value}")));
-        }
+/// A decision frame's reply.
+pub fn reward_update(decision: &Decision<'_>) -> pb::RewardUpdate {
+    pb::RewardUpdate {
+        frame_index: decision.frame_index,
+        reward: decision.reward,
+        h_hat: decision.h_hat.to_vec(),
+        delta: decision.delta.to_vec(),
+        done: decision.done,
+        decision: decision.number,
     }
-    if x1 >= x2 || y1 >= y2 {
-        return Err((
-            "",
-            format!("corners must satisfy x1 < x2 and y1 < y2, got ({x1}, {y1}, {x2}, {y2})"),
-        ));
-    }
-    let (w, h) = (f64::from(image.width), f64::from(image.height));
-    let (mx, my) = (OUTSIDE_MARGIN * w, OUTSIDE_MARGIN * h);
-    if x2 < -mx || y2 < -my || x1 > w + mx || y1 > h + my {
-        return Err((
-            "",
-            format!(
-                "({x1}, {y1}, {x2}, {y2}) lies far outside the {}x{} image",
-                image.width, image.height
-            ),
-        ));
-    }
-    Rect::new(x1, y1, x2, y2).map_err(|e| ("", e.to_string()))
 }
 
-/// A detection checked field by field: a non-empty label of bounded length, a score in
-/// [0, 1] (0, "none given", counts as 1) and a box as [`rect`] wants it. The error gives
-/// the offending sub-field (`.label`, `.score`, `.box.x1`, ...) and what was wrong.
-pub fn detection(
-    d: &pb::Detection,
-    image: ImageSize,
-    max_label_bytes: usize,
-) -> Result<(Rect, f32), (String, String)> {
-    if d.label.trim().is_empty() {
-        return Err((".label".into(), "must not be empty".into()));
+/// The settings an episode runs with, as the API reports them.
+pub fn episode_filter_settings(episode: &Episode) -> pb::FilterSettings {
+    filter_settings(
+        episode.filter_config(),
+        episode.subgoal_weights(),
+        episode.trace_length(),
+    )
+}
+
+pub fn counters(c: &EpisodeCounters) -> pb::EpisodeCounters {
+    pb::EpisodeCounters {
+        frames: c.frames,
+        decisions: c.decisions,
+        degenerate_weights: c.degenerate_weights,
+        unobserved: c.unobserved,
+        affordance_errors: c.affordance_errors,
+        last_frame_index: c.last_frame_index,
+        total_reward: c.total_reward,
+        unknown_labels: c.unknown_labels,
+        duplicate_labels: c.duplicate_labels,
     }
-    if d.label.len() > max_label_bytes {
-        return Err((
-            ".label".into(),
-            format!(
-                "is {} bytes long, at most {max_label_bytes} allowed",
-                d.label.len()
-            ),
-        ));
+}
+
+pub fn trace_row(row: TraceRow<'_>) -> pb::TraceRow {
+    pb::TraceRow {
+        frame_index: row.frame_index,
+        h_hat: row.h_hat.iter().map(|&h| f64::from(h)).collect(),
+        reward: row.reward.map(f64::from),
     }
-    if !(d.score.is_finite() && (0.0..=1.0).contains(&d.score)) {
-        return Err((
-            ".score".into(),
-            format!("must be in [0, 1], got {}", d.score),
-        ));
+}
+
+/// GetEpisode's view of an episode (the caller fills in id and times).
+pub fn describe(episode: &Episode, include_trace: bool) -> pb::GetEpisodeResponse {
+    pb::GetEpisodeResponse {
+        episode_id: String::new(),
+        task: episode.task().to_owned(),
+        plan: Some(plan(episode.plan())),
+        h_hat: episode.h_hat().to_vec(),
+        counters: Some(counters(&episode.counters())),
+        trace: if include_trace {
+            episode.trace().rows().map(trace_row).collect()
+        } else {
+            Vec::new()
+        },
+        filter: Some(episode_filter_settings(episode)),
+        labels: episode.labels().clone(),
+        image_size: Some(image_size(episode.image())),
+        age_seconds: 0.0,
+        idle_seconds: 0.0,
+        last_evidence: episode
+            .last_evidence()
+            .iter()
+            .map(|entry| match entry {
+                Some(d) => pb::SubgoalEvidence {
+                    observed: true,
+                    d0: d.d0,
+                    d1: d.d1,
+                },
+                None => pb::SubgoalEvidence {
+                    observed: false,
+                    d0: 0.0,
+                    d1: 0.0,
+                },
+            })
+            .collect(),
     }
-    let rect =
-        rect(d.r#box.as_ref(), image).map_err(|(sub, message)| (format!(".box{sub}"), message))?;
-    let score = if d.score == 0.0 { 1.0 } else { d.score };
-    Ok((rect, score))
+}
+
+/// CloseEpisode's summary of an episode (the caller fills in the duration).
+pub fn summary(episode: &Episode) -> pb::EpisodeSummary {
+    let c = episode.counters();
+    pb::EpisodeSummary {
+        total_reward: c.total_reward,
+        final_h_hat: episode.h_hat().to_vec(),
+        frames: c.frames,
+        decisions: c.decisions,
+        done: episode.done(),
+        counters: Some(counters(&c)),
+        duration_seconds: 0.0,
+    }
 }

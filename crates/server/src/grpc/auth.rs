@@ -94,7 +94,7 @@ impl BearerAuth {
             return Ok(Owner(0));
         }
         let Some(token) = header.and_then(bearer_token) else {
-            ::metrics::counter!(metrics::AUTH_FAILURES, "reason" => "missing").increment(1);
+            metrics::auth_failure("missing");
             return Err(Status::unauthenticated(
                 "missing credentials: send the header `authorization: Bearer <token>`",
             ));
@@ -113,7 +113,7 @@ impl BearerAuth {
             // Never 0, which stands for "no auth".
             Ok(Owner(u64::from_le_bytes(owner).max(1)))
         } else {
-            ::metrics::counter!(metrics::AUTH_FAILURES, "reason" => "invalid").increment(1);
+            metrics::auth_failure("invalid");
             Err(Status::unauthenticated("invalid bearer token"))
         }
     }

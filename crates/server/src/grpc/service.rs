@@ -1,6 +1,6 @@
-//! The `t2reward.v1.RewardService` implementation: requests in, episodes updated,
-//! replies out. Validation and the frame arithmetic live in `episode`; proto
-//! conversions in `convert`; status codes in `error`.
+//! The `t2reward.v1.RewardService` implementation: requests in, checked by
+//! `validate`, episodes updated in `core`, replies out through `convert`; status codes
+//! come from `status`.
 
 use std::pin::Pin;
 use std::sync::Arc;
@@ -17,13 +17,15 @@ use tonic::{Request, Response, Status, Streaming};
 use t2reward_vlm::config::VlmConfig;
 use t2reward_vlm::planner::SetupPlanner;
 
-use crate::auth::Owner;
 use crate::config::Config;
-use crate::episode::Episode;
-use crate::error::{EndReason, ServiceError};
+use crate::core::episode::Episode;
+use crate::core::error::{EndReason, ServiceError};
+use crate::core::frame::CheckedFrame;
+use crate::core::registry::{EpisodeEntry, EpisodeId, EpisodeRegistry};
+use crate::grpc::auth::Owner;
+use crate::grpc::{convert, deadline, setup, status, validate};
+use crate::limits::RequestLimits;
 use crate::metrics;
-use crate::registry::{EpisodeEntry, EpisodeId, EpisodeRegistry};
-use crate::setup;
 
 /// What every call shares.
 #[derive(Debug)]
@@ -44,7 +46,6 @@ impl AppState {
     pub fn new(config: &Config) -> Result<Self, t2reward_vlm::config::ConfigError> {
         // Install the recorder before anything records.
         let _ = metrics::handle();
-        ::metrics::gauge!(metrics::EPISODES_LIMIT).set(config.episodes.max_open as f64);
         Ok(Self {
             registry: EpisodeRegistry::new(
                 config.episodes.max_open,
@@ -101,10 +102,9 @@ impl AppState {
     /// Closes every episode left at shutdown; returns how many there were.
     pub fn close_all(&self) -> usize {
         let drained = self.registry.drain();
-        for _ in &drained {
-            ::metrics::counter!(metrics::EPISODES_CLOSED, "reason" => "shutdown").increment(1);
+        if !drained.is_empty() {
+            metrics::episodes_closed("shutdown", drained.len());
         }
-        ::metrics::gauge!(metrics::EPISODES_ACTIVE).set(self.registry.len() as f64);
         drained.len()
     }
 }
@@ -118,9 +118,7 @@ pub async fn sweep_idle(state: Arc<AppState>) {
         let expired = state.registry.sweep(settings.idle_timeout);
         if !expired.is_empty() {
             tracing::info!(count = expired.len(), "idle episodes expired");
-            ::metrics::counter!(metrics::EPISODES_CLOSED, "reason" => EndReason::Expired.as_str())
-                .increment(expired.len() as u64);
-            ::metrics::gauge!(metrics::EPISODES_ACTIVE).set(state.registry.len() as f64);
+            metrics::episodes_closed(EndReason::Expired.as_str(), expired.len());
         }
     }
 }
@@ -133,11 +131,11 @@ fn finish<T>(
 ) -> Result<Response<T>, Status> {
     match result {
         Ok(reply) => {
-            metrics::record_rpc(method, started, tonic::Code::Ok);
+            metrics::rpc_duration(method, tonic::Code::Ok, started.elapsed());
             Ok(Response::new(reply))
         }
         Err(error) => {
-            metrics::record_rpc(method, started, error.code());
+            metrics::rpc_duration(method, status::code(&error), started.elapsed());
             tracing::debug!(method, %error, "call failed");
             Err(error.into())
         }
@@ -175,15 +173,14 @@ impl RewardApi {
         .await?;
         let mut reply = pb::OpenEpisodeResponse {
             episode_id: String::new(),
-            plan: Some(crate::convert::plan(episode.plan())),
-            setup: Some(crate::convert::setup_report(&setup)),
-            filter: Some(episode.filter_settings()),
-            image_size: Some(crate::convert::image_size(episode.image())),
+            plan: Some(convert::plan(episode.plan())),
+            setup: Some(convert::setup_report(&setup)),
+            filter: Some(convert::episode_filter_settings(&episode)),
+            image_size: Some(convert::image_size(episode.image())),
         };
         let entry = self.state.registry.insert(reservation, owner, episode);
         reply.episode_id = entry.id().to_string();
-        ::metrics::counter!(metrics::EPISODES_OPENED).increment(1);
-        ::metrics::gauge!(metrics::EPISODES_ACTIVE).set(self.state.registry.len() as f64);
+        metrics::episode_opened();
         tracing::info!(episode = %entry.id(), %task, queries = setup.queries, "episode opened");
         Ok(reply)
     }
@@ -196,23 +193,22 @@ impl RewardApi {
     ) -> Result<pb::RecheckResponse, ServiceError> {
         self.state.ensure_accepting()?;
         let entry = self.state.episode(&request.episode_id, owner)?;
-        let max_image = self.state.config.limits.max_image_bytes;
-        if request.image.len() > max_image {
-            return Err(ServiceError::invalid(
-                "image",
-                format!(
-                    "is {} bytes, at most {max_image} allowed",
-                    request.image.len()
-                ),
-            ));
-        }
-        let image = t2reward_vlm::query::PromptImage::from_encoded(request.image)
-            .map_err(|e| ServiceError::invalid("image", e.to_string()))?;
+        let limits = &self.state.config.limits;
+        let image = validate::recheck_image(request.image, limits)?;
         // Snapshot under the lock, ask the VLM without it, apply under it again.
         let (check, generation) = {
             let episode = entry.lock();
+            let boxes = validate::detections(
+                &request.detections,
+                &crate::core::error::FieldPath::new("detections"),
+                episode.image(),
+                limits.max_label_bytes,
+            )?
+            .iter()
+            .map(crate::core::frame::CheckedDetection::to_owned_detection)
+            .collect();
             (
-                episode.recheck_request(image, &request.detections)?,
+                episode.recheck_request(image, boxes),
                 episode.plan_generation(),
             )
         };
@@ -248,8 +244,8 @@ impl RewardApi {
             previous_subgoal,
             changed: outcome.changed,
             added_objects: outcome.added_objects,
-            plan: Some(crate::convert::plan(episode.plan())),
-            setup: Some(crate::convert::setup_report(&outcome.report)),
+            plan: Some(convert::plan(episode.plan())),
+            setup: Some(convert::setup_report(&outcome.report)),
         })
     }
 
@@ -262,7 +258,7 @@ impl RewardApi {
             .state
             .registry
             .peek(EpisodeId::parse(&request.episode_id)?, owner)?;
-        let mut reply = entry.lock().describe(request.include_trace);
+        let mut reply = convert::describe(&entry.lock(), request.include_trace);
         reply.episode_id = entry.id().to_string();
         reply.age_seconds = entry.age().as_secs_f64();
         reply.idle_seconds = entry.idle().as_secs_f64();
@@ -276,10 +272,8 @@ impl RewardApi {
     ) -> Result<pb::CloseEpisodeResponse, ServiceError> {
         let id = EpisodeId::parse(&request.episode_id)?;
         let entry = self.state.registry.remove(id, owner, EndReason::Closed)?;
-        ::metrics::counter!(metrics::EPISODES_CLOSED, "reason" => EndReason::Closed.as_str())
-            .increment(1);
-        ::metrics::gauge!(metrics::EPISODES_ACTIVE).set(self.state.registry.len() as f64);
-        let mut summary = entry.lock().summary();
+        metrics::episodes_closed(EndReason::Closed.as_str(), 1);
+        let mut summary = convert::summary(&entry.lock());
         summary.duration_seconds = entry.age().as_secs_f64();
         tracing::info!(episode = %id, total_reward = summary.total_reward, frames = summary.frames, "episode closed");
         Ok(pb::CloseEpisodeResponse {
@@ -293,16 +287,17 @@ impl RewardApi {
         request: &pb::PushFramesRequest,
     ) -> Result<pb::PushFramesResponse, ServiceError> {
         self.state.ensure_running()?;
-        crate::limits::Limits::count(
-            "frames",
+        let limits = &self.state.config.limits;
+        validate::count(
+            crate::core::error::FieldPath::new("frames"),
             request.frames.len(),
-            self.state.config.limits.max_frames_per_request,
+            limits.max_frames_per_request,
         )?;
         let entry = self.state.episode(&request.episode_id, owner)?;
         let mut episode = entry.lock();
         let mut updates = Vec::new();
         for frame in &request.frames {
-            if let Some(update) = apply_frame(&mut episode, frame)? {
+            if let Some(update) = apply_frame(&mut episode, frame, limits)? {
                 updates.push(update);
             }
         }
@@ -314,18 +309,22 @@ impl RewardApi {
     }
 }
 
-/// Applies one frame, counting it in the metrics.
-fn apply_frame(
+/// Checks one frame against the episode's image and `limits`, applies it and renders
+/// its decision, counting it in the metrics.
+pub fn apply_frame(
     episode: &mut Episode,
     frame: &pb::Frame,
+    limits: &RequestLimits,
 ) -> Result<Option<pb::RewardUpdate>, ServiceError> {
     let started = Instant::now();
-    let update = episode.apply(frame)?;
-    ::metrics::counter!(metrics::FRAMES).increment(1);
-    if update.is_some() {
-        ::metrics::counter!(metrics::DECISIONS).increment(1);
-    }
-    ::metrics::histogram!(metrics::FRAME_DURATION).record(started.elapsed().as_secs_f64());
+    let detections = validate::frame_detections(frame, episode.image(), limits)?;
+    let checked = CheckedFrame {
+        index: frame.index,
+        decision: frame.decision,
+        detections: &detections,
+    };
+    let update = episode.apply(&checked)?.map(|d| convert::reward_update(&d));
+    metrics::frame_applied(update.is_some(), started.elapsed());
     Ok(update)
 }
 
@@ -343,7 +342,7 @@ impl pb::reward_service_server::RewardService for RewardApi {
     ) -> Result<Response<pb::OpenEpisodeResponse>, Status> {
         let started = Instant::now();
         let owner = Owner::of(&request);
-        let deadline = setup::deadline(&request, self.state.config.episodes.setup_timeout);
+        let deadline = deadline::deadline(&request, self.state.config.episodes.setup_timeout);
         let result = self.open(owner, deadline, request.into_inner()).await;
         finish("OpenEpisode", started, result)
     }
@@ -367,12 +366,12 @@ impl pb::reward_service_server::RewardService for RewardApi {
             let code = match outcome {
                 Ok(()) => tonic::Code::Ok,
                 Err(error) => {
-                    let code = error.code();
+                    let code = status::code(&error);
                     let _ = tx.send(Err(error.into())).await;
                     code
                 }
             };
-            metrics::record_rpc("StreamFrames", started, code);
+            metrics::rpc_duration("StreamFrames", code, started.elapsed());
         });
         Ok(Response::new(Box::pin(ReceiverStream::new(rx))))
     }
@@ -393,7 +392,7 @@ impl pb::reward_service_server::RewardService for RewardApi {
     ) -> Result<Response<pb::RecheckResponse>, Status> {
         let started = Instant::now();
         let owner = Owner::of(&request);
-        let deadline = setup::deadline(&request, self.state.config.episodes.setup_timeout);
+        let deadline = deadline::deadline(&request, self.state.config.episodes.setup_timeout);
         let result = self.recheck(owner, deadline, request.into_inner()).await;
         finish("Recheck", started, result)
     }
@@ -477,7 +476,7 @@ async fn run_stream(
             .ok_or_else(|| ServiceError::invalid("frame", "each message must carry a frame"))?;
         let update = {
             let mut guard = episode.lock();
-            apply_frame(&mut guard, frame)?
+            apply_frame(&mut guard, frame, &state.config.limits)?
         };
         if let Some(update) = update
             && tx.send(Ok(update)).await.is_err()

@@ -5,7 +5,14 @@
 //! ample for plotting. It grows with the frames up to its capacity and never after, so
 //! a short episode costs little and a long one stops allocating.
 
-use t2reward_proto::v1 as pb;
+/// One row of the trace.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraceRow<'a> {
+    pub frame_index: u64,
+    pub h_hat: &'a [f32],
+    /// The reward, when the frame was a decision.
+    pub reward: Option<f32>,
+}
 
 #[derive(Debug, Clone)]
 pub struct Trace {
@@ -76,21 +83,15 @@ impl Trace {
     }
 
     /// The rows, oldest first.
-    pub fn rows(&self) -> Vec<pb::TraceRow> {
+    pub fn rows(&self) -> impl ExactSizeIterator<Item = TraceRow<'_>> {
         let n = self.frames.len();
         (0..n)
-            .map(|i| (self.head + i) % n)
-            .map(|row| pb::TraceRow {
+            .map(move |i| (self.head + i) % n)
+            .map(move |row| TraceRow {
                 frame_index: self.frames[row],
-                h_hat: self.h_hat[row * self.subgoals..(row + 1) * self.subgoals]
-                    .iter()
-                    .map(|&h| f64::from(h))
-                    .collect(),
-                reward: Some(self.rewards[row])
-                    .filter(|r| !r.is_nan())
-                    .map(f64::from),
+                h_hat: &self.h_hat[row * self.subgoals..(row + 1) * self.subgoals],
+                reward: Some(self.rewards[row]).filter(|r| !r.is_nan()),
             })
-            .collect()
     }
 }
 
@@ -105,7 +106,7 @@ mod tests {
             let h = frame as f64 / 10.0;
             trace.push(frame, &[h, 1.0 - h], (frame % 2 == 0).then_some(h));
         }
-        let rows = trace.rows();
+        let rows: Vec<TraceRow<'_>> = trace.rows().collect();
         assert_eq!(
             rows.iter().map(|r| r.frame_index).collect::<Vec<_>>(),
             [2, 3, 4]
@@ -128,6 +129,6 @@ mod tests {
         assert_eq!(trace.len(), 1, "a row of the wrong width is ignored");
         trace.reset(2);
         trace.push(3, &[0.1, 0.2], None);
-        assert_eq!(trace.rows()[0].h_hat.len(), 2);
+        assert_eq!(trace.rows().next().map(|r| r.h_hat.len()), Some(2));
     }
 }

@@ -1,0 +1,11 @@
+//! The gRPC edge of the service: the RewardService handlers, the one validation step
+//! per request (before any planning), proto <-> domain conversion, deadlines, bearer
+//! authentication and the error -> status table.
+
+pub mod auth;
+pub mod convert;
+pub mod deadline;
+pub mod service;
+pub mod setup;
+pub mod status;
+pub mod validate;
