@@ -20,6 +20,7 @@ use tonic::transport::{Certificate, Identity, ServerTlsConfig};
 
 use crate::config::{Config, ShutdownSettings, TlsSettings};
 use crate::grpc::auth::{AuthError, BearerAuth};
+use crate::grpc::rpc_accounting::RpcAccountingLayer;
 use crate::grpc::service::{AppState, RewardApi};
 
 /// The gRPC service name health reports on, besides the overall "" entry.
@@ -126,6 +127,7 @@ impl BoundServer {
         }
         let router = builder
             .http2_keepalive_interval(Some(Duration::from_secs(30)))
+            .layer(RpcAccountingLayer)
             .add_service(health_service)
             .add_service(reflection_v1)
             .add_service(reflection_v1alpha)

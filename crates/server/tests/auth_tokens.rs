@@ -151,5 +151,12 @@ async fn tokens_guard_the_api_and_bind_episodes_to_their_opener() {
         page.contains(r#"t2reward_auth_failures_total{reason="invalid"} 1"#),
         "{page}"
     );
+    // Refused calls are accounted like any other, with their code.
+    assert!(
+        page.contains(
+            r#"t2reward_rpc_duration_seconds_count{method="OpenEpisode",code="UNAUTHENTICATED"} 2"#
+        ),
+        "{page}"
+    );
     server.shutdown().await;
 }

@@ -72,6 +72,14 @@ async fn metrics_count_episodes_frames_and_calls() {
         page.contains("# TYPE t2reward_rpc_duration_seconds histogram"),
         "{page}"
     );
+    // Every series carries HELP text.
+    for series in page.lines().filter_map(|l| l.strip_prefix("# TYPE ")) {
+        let name = series.split(' ').next().unwrap();
+        assert!(
+            page.contains(&format!("# HELP {name} ")),
+            "{name} has no HELP in\n{page}"
+        );
+    }
 
     client
         .close_episode(pb::CloseEpisodeRequest {

@@ -23,7 +23,7 @@ use crate::core::error::{EndReason, ServiceError};
 use crate::core::frame::CheckedFrame;
 use crate::core::registry::{EpisodeEntry, EpisodeId, EpisodeRegistry};
 use crate::grpc::auth::Owner;
-use crate::grpc::{convert, deadline, setup, status, validate};
+use crate::grpc::{convert, deadline, setup, validate};
 use crate::limits::RequestLimits;
 use crate::metrics;
 
@@ -123,19 +123,11 @@ pub async fn sweep_idle(state: Arc<AppState>) {
     }
 }
 
-/// Records the call's duration and code, and turns the error into a status.
-fn finish<T>(
-    method: &'static str,
-    started: Instant,
-    result: Result<T, ServiceError>,
-) -> Result<Response<T>, Status> {
+/// Turns the call's result into a reply (its duration is the accounting layer's).
+fn finish<T>(method: &'static str, result: Result<T, ServiceError>) -> Result<Response<T>, Status> {
     match result {
-        Ok(reply) => {
-            metrics::rpc_duration(method, tonic::Code::Ok, started.elapsed());
-            Ok(Response::new(reply))
-        }
+        Ok(reply) => Ok(Response::new(reply)),
         Err(error) => {
-            metrics::rpc_duration(method, status::code(&error), started.elapsed());
             tracing::debug!(method, %error, "call failed");
             Err(error.into())
         }
@@ -340,11 +332,10 @@ impl pb::reward_service_server::RewardService for RewardApi {
         &self,
         request: Request<pb::OpenEpisodeRequest>,
     ) -> Result<Response<pb::OpenEpisodeResponse>, Status> {
-        let started = Instant::now();
         let owner = Owner::of(&request);
         let deadline = deadline::deadline(&request, self.state.config.episodes.setup_timeout);
         let result = self.open(owner, deadline, request.into_inner()).await;
-        finish("OpenEpisode", started, result)
+        finish("OpenEpisode", result)
     }
 
     type StreamFramesStream = UpdateStream;
@@ -353,25 +344,18 @@ impl pb::reward_service_server::RewardService for RewardApi {
         &self,
         request: Request<Streaming<pb::StreamFramesRequest>>,
     ) -> Result<Response<Self::StreamFramesStream>, Status> {
-        let started = Instant::now();
         if let Err(error) = self.state.ensure_running() {
-            return finish("StreamFrames", started, Err(error));
+            return finish("StreamFrames", Err(error));
         }
         let owner = Owner::of(&request);
         let mut inbound = request.into_inner();
         let (tx, rx) = mpsc::channel(STREAM_BUFFER);
         let state = Arc::clone(&self.state);
         tokio::spawn(async move {
-            let outcome = run_stream(&state, owner, &mut inbound, &tx).await;
-            let code = match outcome {
-                Ok(()) => tonic::Code::Ok,
-                Err(error) => {
-                    let code = status::code(&error);
-                    let _ = tx.send(Err(error.into())).await;
-                    code
-                }
-            };
-            metrics::rpc_duration("StreamFrames", code, started.elapsed());
+            if let Err(error) = run_stream(&state, owner, &mut inbound, &tx).await {
+                tracing::debug!(method = "StreamFrames", %error, "call failed");
+                let _ = tx.send(Err(error.into())).await;
+            }
         });
         Ok(Response::new(Box::pin(ReceiverStream::new(rx))))
     }
@@ -380,41 +364,37 @@ impl pb::reward_service_server::RewardService for RewardApi {
         &self,
         request: Request<pb::PushFramesRequest>,
     ) -> Result<Response<pb::PushFramesResponse>, Status> {
-        let started = Instant::now();
         let owner = Owner::of(&request);
         let result = self.push(owner, request.get_ref());
-        finish("PushFrames", started, result)
+        finish("PushFrames", result)
     }
 
     async fn recheck(
         &self,
         request: Request<pb::RecheckRequest>,
     ) -> Result<Response<pb::RecheckResponse>, Status> {
-        let started = Instant::now();
         let owner = Owner::of(&request);
         let deadline = deadline::deadline(&request, self.state.config.episodes.setup_timeout);
         let result = self.recheck(owner, deadline, request.into_inner()).await;
-        finish("Recheck", started, result)
+        finish("Recheck", result)
     }
 
     async fn get_episode(
         &self,
         request: Request<pb::GetEpisodeRequest>,
     ) -> Result<Response<pb::GetEpisodeResponse>, Status> {
-        let started = Instant::now();
         let owner = Owner::of(&request);
         let result = self.get(owner, request.get_ref());
-        finish("GetEpisode", started, result)
+        finish("GetEpisode", result)
     }
 
     async fn close_episode(
         &self,
         request: Request<pb::CloseEpisodeRequest>,
     ) -> Result<Response<pb::CloseEpisodeResponse>, Status> {
-        let started = Instant::now();
         let owner = Owner::of(&request);
         let result = self.close(owner, request.get_ref());
-        finish("CloseEpisode", started, result)
+        finish("CloseEpisode", result)
     }
 }
 
