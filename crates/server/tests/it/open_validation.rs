@@ -1,7 +1,8 @@
 //! OpenEpisode rejects what it cannot track with INVALID_ARGUMENT naming the field.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
+use crate::common::Served as _;
+use crate::common::served_binary::ServedBinary;
 
 use t2reward_proto::v1 as pb;
 use tonic::Code;
@@ -19,7 +20,8 @@ async fn rejected(
 
 #[tokio::test]
 async fn bad_open_requests_name_their_field() {
-    let server = common::start().await;
+    // The real binary in its own process, whose metrics count this test's calls only.
+    let server = ServedBinary::start(env!("CARGO_BIN_EXE_t2reward"), &[]).await;
     let mut client = common::client(&server).await;
 
     let message = rejected(
@@ -146,7 +148,7 @@ async fn bad_open_requests_name_their_field() {
             .any(|l| l.starts_with("t2reward_episodes_opened_total ")),
         "{page}"
     );
-    server.shutdown().await;
+    server.stop().await;
 }
 
 #[tokio::test]

@@ -1,8 +1,7 @@
 //! The health service reports SERVING once the server is up, for the server as a
 //! whole and for the RewardService by name, and NOT_SERVING after shutdown begins.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use tonic_health::pb::HealthCheckRequest;
 use tonic_health::pb::health_check_response::ServingStatus;

@@ -26,7 +26,42 @@ pub async fn start() -> ServerHandle {
     start_with(|_| {}).await
 }
 
-pub async fn channel(server: &ServerHandle) -> Channel {
+/// A server under test: one in this process, or the real binary as a child.
+pub trait Served {
+    /// host:port of the gRPC API.
+    fn grpc_addr(&self) -> String;
+    /// host:port of `/metrics`.
+    fn metrics_addr(&self) -> String;
+    /// Stops it and waits until it has stopped.
+    fn stop(self) -> impl std::future::Future<Output = ()>;
+}
+
+impl Served for ServerHandle {
+    fn grpc_addr(&self) -> String {
+        ServerHandle::grpc_addr(self).to_string()
+    }
+    fn metrics_addr(&self) -> String {
+        ServerHandle::metrics_addr(self).to_string()
+    }
+    async fn stop(self) {
+        self.shutdown().await;
+    }
+}
+
+impl Served for served_binary::ServedBinary {
+    fn grpc_addr(&self) -> String {
+        self.grpc_addr.clone()
+    }
+    fn metrics_addr(&self) -> String {
+        self.metrics_addr.clone()
+    }
+    async fn stop(mut self) {
+        self.sigterm().await;
+        let _ = self.child.wait().await;
+    }
+}
+
+pub async fn channel(server: &impl Served) -> Channel {
     Endpoint::from_shared(format!("http://{}", server.grpc_addr()))
         .unwrap()
         .connect()
@@ -34,13 +69,13 @@ pub async fn channel(server: &ServerHandle) -> Channel {
         .unwrap()
 }
 
-pub async fn client(server: &ServerHandle) -> RewardServiceClient<Channel> {
+pub async fn client(server: &impl Served) -> RewardServiceClient<Channel> {
     RewardServiceClient::new(channel(server).await)
 }
 
 /// GET /metrics over real HTTP, as Prometheus would scrape it.
-pub async fn scrape(server: &ServerHandle) -> String {
-    scrape_addr(&server.metrics_addr().to_string()).await
+pub async fn scrape(server: &impl Served) -> String {
+    scrape_addr(&server.metrics_addr()).await
 }
 
 /// GET /metrics of the exporter at `addr` (host:port); the whole HTTP response.
@@ -155,6 +190,25 @@ pub fn fake_vlm_config(url: &str) -> t2reward_vlm::config::VlmConfig {
     }
 }
 
+/// [`fake_vlm_config`] as the environment of a `t2reward serve` child process.
+pub fn fake_vlm_env(url: &str) -> Vec<(&'static str, String)> {
+    vec![
+        ("T2REWARD_VLM__BACKEND", "openai".into()),
+        ("T2REWARD_VLM__BASE_URL", url.to_owned()),
+        ("T2REWARD_VLM__MODEL", t2reward_fake_vlm::MODEL.to_owned()),
+        ("T2REWARD_VLM__TIMEOUT", "2s".into()),
+        ("T2REWARD_VLM__RETRIES", "2".into()),
+        ("T2REWARD_VLM__RETRY_BASE_DELAY", "5ms".into()),
+        ("T2REWARD_VLM__RETRY_MAX_DELAY", "50ms".into()),
+        ("T2REWARD_VLM__BREAKER__FAILURES", "2".into()),
+        ("T2REWARD_VLM__BREAKER__WINDOW", "60s".into()),
+        (
+            "T2REWARD_VLM__BREAKER__COOL_DOWN",
+            humantime_serde::re::humantime::format_duration(BREAKER_COOL_DOWN).to_string(),
+        ),
+    ]
+}
+
 /// How long the breaker of [`fake_vlm_config`] stays open.
 pub const BREAKER_COOL_DOWN: std::time::Duration = std::time::Duration::from_secs(1);
 
@@ -191,7 +245,7 @@ pub fn with_deadline<T>(message: T, timeout: std::time::Duration) -> tonic::Requ
 
 /// The overall health status the server reports.
 pub async fn health(
-    server: &ServerHandle,
+    server: &impl Served,
 ) -> tonic_health::pb::health_check_response::ServingStatus {
     let mut health = tonic_health::pb::health_client::HealthClient::new(channel(server).await);
     health

@@ -1,9 +1,10 @@
 //! `/metrics`, scraped over HTTP like Prometheus does, carries the episode, frame and
 //! RPC series after calls. (With mismatched `metrics` crate versions the recorder
 //! would be a different global and this page would be empty.)
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
+use crate::common::Served as _;
+use crate::common::served_binary::ServedBinary;
 
 use t2reward_proto::v1 as pb;
 
@@ -17,7 +18,8 @@ fn value_of(page: &str, series: &str) -> f64 {
 
 #[tokio::test]
 async fn metrics_count_episodes_frames_and_calls() {
-    let server = common::start().await;
+    // The real binary in its own process, whose metrics count this test's calls only.
+    let server = ServedBinary::start(env!("CARGO_BIN_EXE_t2reward"), &[]).await;
     let mut client = common::client(&server).await;
     let opened = client
         .open_episode(common::inside_episode(5))
@@ -93,5 +95,5 @@ async fn metrics_count_episodes_frames_and_calls() {
         1.0
     );
     assert_eq!(value_of(&page, "t2reward_episodes_active"), 0.0);
-    server.shutdown().await;
+    server.stop().await;
 }

@@ -1,9 +1,8 @@
 //! SIGTERM to the real binary drains: health turns NOT_SERVING and new episodes are
 //! refused while open streams carry on through the grace period; then streams answer
 //! the frame they are on and end with UNAVAILABLE, and the process exits 0.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

@@ -2,9 +2,8 @@
 //! after two failed setups; then setups fail fast with UNAVAILABLE and none of them
 //! reaches the VLM, the breaker's state shows on /metrics, the server stays healthy,
 //! and after the cool-down a setup goes through again.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use std::time::Duration;
 
@@ -22,10 +21,15 @@ fn breaker_state(page: &str) -> Option<&str> {
 
 #[tokio::test]
 async fn a_dead_vlm_opens_the_breaker_and_setups_fail_fast() {
-    let mut scene = VlmScene::start_with(|c| {
-        c.vlm.timeout = Duration::from_millis(300);
-        c.vlm.breaker.cool_down = COOL_DOWN;
-    })
+    // The real binary in its own process: the breaker's series are process-wide, and
+    // other tests' servers in this process have breakers of the same backend.
+    let mut scene = VlmScene::served(&[
+        ("T2REWARD_VLM__TIMEOUT", "300ms".into()),
+        (
+            "T2REWARD_VLM__BREAKER__COOL_DOWN",
+            format!("{}s", COOL_DOWN.as_secs()),
+        ),
+    ])
     .await;
     assert_eq!(
         breaker_state(&common::scrape(&scene.server).await),

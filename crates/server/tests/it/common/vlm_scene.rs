@@ -13,16 +13,17 @@ use tonic::Code;
 use tonic::transport::Channel;
 use tonic_health::pb::health_check_response::ServingStatus;
 
-use super::FrameStream;
+use super::served_binary::ServedBinary;
+use super::{FrameStream, Served};
 
 /// The client's deadline for a setup that fails.
 pub const DEADLINE: Duration = Duration::from_secs(5);
 
 /// A server over a fake VLM, with an episode whose plan the client gave (no VLM) opened
 /// and streaming before any fault.
-pub struct VlmScene {
+pub struct VlmScene<S: Served = ServerHandle> {
     pub vlm: FakeVlm,
-    pub server: ServerHandle,
+    pub server: S,
     pub client: RewardServiceClient<Channel>,
     pub bystander: FrameStream,
 }
@@ -35,6 +36,25 @@ impl VlmScene {
     pub async fn start_with(adjust: impl FnOnce(&mut Config)) -> Self {
         let vlm = FakeVlm::start().await;
         let server = super::start_with_vlm(&vlm.openai_url(), adjust).await;
+        Self::over(vlm, server).await
+    }
+}
+
+impl VlmScene<ServedBinary> {
+    /// The scene around the real binary in its own process (so its metrics are its
+    /// own), configured through the environment: [`super::fake_vlm_env`], then `env`.
+    pub async fn served(env: &[(&'static str, String)]) -> Self {
+        let vlm = FakeVlm::start().await;
+        let mut vars = super::fake_vlm_env(&vlm.openai_url());
+        vars.extend(env.iter().cloned());
+        let vars: Vec<(&str, &str)> = vars.iter().map(|(k, v)| (*k, v.as_str())).collect();
+        let server = ServedBinary::start(env!("CARGO_BIN_EXE_t2reward"), &vars).await;
+        Self::over(vlm, server).await
+    }
+}
+
+impl<S: Served> VlmScene<S> {
+    async fn over(vlm: FakeVlm, server: S) -> Self {
         let mut client = super::client(&server).await;
         let id = client
             .open_episode(super::inside_episode(3))
@@ -100,6 +120,6 @@ impl VlmScene {
         tokio::time::sleep(wait).await;
         let opened = self.open(Duration::from_secs(30)).await.unwrap();
         assert_eq!(opened.plan.unwrap().subgoals.len(), 3);
-        self.server.shutdown().await;
+        self.server.stop().await;
     }
 }

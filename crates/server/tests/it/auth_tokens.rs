@@ -1,9 +1,8 @@
 //! With tokens configured: no token and a wrong token are UNAUTHENTICATED, an episode
 //! answers only the token that opened it (NOT_FOUND for any other), and health stays
 //! open for probes.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use t2reward_proto::v1 as pb;
 use t2reward_proto::v1::reward_service_client::RewardServiceClient;

@@ -1,9 +1,8 @@
 //! Recheck through the real server: a missed object revises the plan, subgoals that
 //! did not change keep their filter state, the new one starts from its initial status,
 //! and frames go on with the revised plan. Nothing missed changes nothing.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use t2reward_fake_vlm::scene;
 use t2reward_proto::v1 as pb;

@@ -1,9 +1,8 @@
 //! End to end through the real server: an episode with a client-given plan, 60
 //! streamed frames in which the cube moves into the bowl, rewards at exactly the
 //! flagged frames, and `done` once the filter is sure the cube is in.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use t2reward_proto::v1 as pb;
 

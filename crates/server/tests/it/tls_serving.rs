@@ -1,8 +1,7 @@
 //! With a certificate configured the gRPC port speaks TLS only: a client trusting the
 //! certificate gets through, a plaintext client does not.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use t2reward_proto::v1::reward_service_client::RewardServiceClient;
 use tonic::transport::{Certificate, ClientTlsConfig, Endpoint};

@@ -8,9 +8,8 @@
 //! `soak_500_episodes` runs in CI against the binary of the test profile. The full run
 //! is by hand (`scripts/soak`: 10,000 episodes against the release binary); it prints
 //! its numbers for docs/benchmarks.md.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use common::served_binary::ServedBinary;
 

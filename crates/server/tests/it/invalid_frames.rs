@@ -1,8 +1,7 @@
 //! Bad frames are INVALID_ARGUMENT naming the frame index and the field, and change
 //! nothing: the episode goes on as if the frame had not been sent.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use t2reward_proto::v1 as pb;
 use tonic::Code;

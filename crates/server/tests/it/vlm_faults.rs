@@ -7,9 +7,8 @@
 //!
 //! Every call carries a `grpc-timeout`. The server's transport answers CANCELLED once
 //! that runs out, so a call that ends with the documented code ended within it.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

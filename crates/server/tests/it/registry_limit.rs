@@ -1,8 +1,7 @@
 //! The registry's limit: beyond `episodes.max_open` open episodes, OpenEpisode gets
 //! RESOURCE_EXHAUSTED saying what the limit is; closing one frees a place.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use t2reward_proto::v1 as pb;
 use tonic::Code;

@@ -1,8 +1,7 @@
 //! Reflection v1 and v1alpha both list the RewardService and Health, and describe
 //! the API's file, so grpcurl (which speaks v1alpha up to 1.8) can explore it.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use tokio_stream::StreamExt as _;
 

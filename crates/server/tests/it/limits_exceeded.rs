@@ -1,8 +1,7 @@
 //! Every configured bound on a request, exceeded, is INVALID_ARGUMENT naming the field
 //! and the limit, and the episode (if any) is left as it was.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use t2reward_proto::v1 as pb;
 use tonic::Code;

@@ -1,8 +1,7 @@
 //! Calls naming an episode that does not exist get NOT_FOUND with the id in the
 //! message; a malformed id gets INVALID_ARGUMENT saying what an id looks like.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use t2reward_proto::v1 as pb;
 use tonic::Code;
