@@ -7,9 +7,7 @@ use std::time::Duration;
 
 use clap::{Args, Parser, Subcommand};
 
-use t2reward_vlm::config::BackendKind;
-
-use crate::config::{Config, FlagOverrides, LogFormat, VlmFlags};
+use crate::config::{Config, FlagOverrides};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -35,49 +33,11 @@ pub enum Command {
 
 #[derive(Debug, Args)]
 pub struct ServeArgs {
-    /// gRPC listen address [default: 127.0.0.1:50051]
-    #[arg(long, value_name = "ADDR")]
-    pub grpc_addr: Option<std::net::SocketAddr>,
-    /// Prometheus /metrics listen address [default: 127.0.0.1:9464]
-    #[arg(long, value_name = "ADDR")]
-    pub metrics_addr: Option<std::net::SocketAddr>,
     /// TOML configuration file (below environment and flags in precedence).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Log line format [default: text]
-    #[arg(long, value_enum)]
-    pub log_format: Option<LogFormat>,
-    /// VLM backend that plans episodes: rules (offline, no VLM), openai, anthropic,
-    /// replay [default: rules]
-    #[arg(long, value_name = "BACKEND", value_parser = backend_kind)]
-    pub vlm: Option<BackendKind>,
-    /// VLM base URL (for openai: up to /v1).
-    #[arg(long, value_name = "URL")]
-    pub vlm_url: Option<String>,
-    /// VLM model name.
-    #[arg(long, value_name = "MODEL")]
-    pub vlm_model: Option<String>,
-    /// Per-request VLM timeout, e.g. 60s.
-    #[arg(long, value_name = "DURATION", value_parser = humantime_duration)]
-    pub vlm_timeout: Option<Duration>,
-    /// Cassette file: replayed by `--vlm replay`, written with `--vlm-record`.
-    #[arg(long, value_name = "FILE")]
-    pub vlm_cassette: Option<PathBuf>,
-    /// Record every VLM answer into the cassette.
-    #[arg(long)]
-    pub vlm_record: bool,
-}
-
-fn backend_kind(text: &str) -> Result<BackendKind, String> {
-    match text {
-        "rules" => Ok(BackendKind::Rules),
-        "openai" => Ok(BackendKind::Openai),
-        "anthropic" => Ok(BackendKind::Anthropic),
-        "replay" => Ok(BackendKind::Replay),
-        other => Err(format!(
-            "unknown backend {other:?}; expected rules, openai, anthropic or replay"
-        )),
-    }
+    #[command(flatten)]
+    pub flags: FlagOverrides,
 }
 
 #[derive(Debug, Args)]
@@ -99,7 +59,8 @@ pub struct HealthArgs {
     pub tls_domain: Option<String>,
 }
 
-fn humantime_duration(text: &str) -> Result<Duration, String> {
+/// A humantime duration ("3s", "500ms") on the command line.
+pub(crate) fn humantime_duration(text: &str) -> Result<Duration, String> {
     humantime_serde::re::humantime::parse_duration(text).map_err(|e| e.to_string())
 }
 
@@ -127,20 +88,7 @@ pub fn run() -> ExitCode {
 }
 
 async fn serve(args: ServeArgs) -> ExitCode {
-    let flags = FlagOverrides {
-        grpc_addr: args.grpc_addr,
-        metrics_addr: args.metrics_addr,
-        log_format: args.log_format,
-        vlm: VlmFlags {
-            backend: args.vlm,
-            base_url: args.vlm_url,
-            model: args.vlm_model,
-            timeout: args.vlm_timeout,
-            cassette: args.vlm_cassette,
-            record: args.vlm_record.then_some(true),
-        },
-    };
-    let config = match Config::load(args.config.as_deref(), &flags) {
+    let config = match Config::load(args.config.as_deref(), &args.flags) {
         Ok(config) => config,
         Err(error) => {
             eprintln!("t2reward: {error}");

@@ -17,17 +17,15 @@ use t2reward_vlm::config::{BackendKind, VlmConfig};
 use crate::grpc::auth::AuthSettings;
 use crate::limits::RequestLimits;
 
-/// Top-level keys that the environment may set; other `T2REWARD_*` variables (the VLM
-/// API key, client-side settings) are not configuration and are left alone.
-const ENV_KEYS: &[&str] = &[
-    "grpc_addr",
-    "metrics_addr",
-    "log_format",
-    "episodes",
-    "shutdown",
-    "vlm",
-    "filter",
-];
+/// The top-level keys of the configuration, every section included: the environment
+/// may set any of them. Other `T2REWARD_*` variables (the VLM API key, client-side
+/// settings) are not configuration and are left alone.
+fn config_keys() -> Vec<String> {
+    match serde_json::to_value(Config::default()) {
+        Ok(serde_json::Value::Object(map)) => map.keys().cloned().collect(),
+        _ => Vec::new(),
+    }
+}
 
 /// Everything `t2reward serve` needs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -191,41 +189,74 @@ impl Default for ShutdownSettings {
     }
 }
 
-/// Values given on the command line; each one set overrides every other layer.
-#[derive(Debug, Clone, Default, Serialize)]
+/// The `serve` flags. Each is declared once, here: clap reads it from the command line
+/// and, when given, it is serialized over every other layer under its config key.
+#[derive(Debug, Clone, Default, Serialize, clap::Args)]
 pub struct FlagOverrides {
+    /// gRPC listen address [default: 127.0.0.1:50051]
+    #[arg(long, value_name = "ADDR")]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub grpc_addr: Option<SocketAddr>,
+    /// Prometheus /metrics listen address [default: 127.0.0.1:9464]
+    #[arg(long, value_name = "ADDR")]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub metrics_addr: Option<SocketAddr>,
+    /// Log line format [default: text]
+    #[arg(long, value_enum)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub log_format: Option<LogFormat>,
+    #[command(flatten)]
     pub vlm: VlmFlags,
 }
 
-/// The `--vlm*` flags.
-#[derive(Debug, Clone, Default, Serialize)]
+/// The `--vlm*` flags, the `[vlm]` keys they set.
+#[derive(Debug, Clone, Default, Serialize, clap::Args)]
 pub struct VlmFlags {
+    /// VLM backend that plans episodes: rules (offline, no VLM), openai, anthropic,
+    /// replay [default: rules]
+    #[arg(long = "vlm", value_name = "BACKEND", value_parser = backend_kind)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub backend: Option<BackendKind>,
+    /// VLM base URL (for openai: up to /v1).
+    #[arg(long = "vlm-url", value_name = "URL")]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub base_url: Option<String>,
+    /// VLM model name.
+    #[arg(long = "vlm-model", value_name = "MODEL")]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub model: Option<String>,
+    /// Per-request VLM timeout, e.g. 60s.
+    #[arg(long = "vlm-timeout", value_name = "DURATION", value_parser = crate::cli::humantime_duration)]
     #[serde(
         skip_serializing_if = "Option::is_none",
         with = "humantime_serde::option"
     )]
     pub timeout: Option<Duration>,
+    /// Cassette file: replayed by `--vlm replay`, written with `--vlm-record`.
+    #[arg(long = "vlm-cassette", value_name = "FILE")]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cassette: Option<std::path::PathBuf>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub record: Option<bool>,
+    /// Record every VLM answer into the cassette.
+    #[arg(long = "vlm-record")]
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub record: bool,
+}
+
+fn backend_kind(text: &str) -> Result<BackendKind, String> {
+    match text {
+        "rules" => Ok(BackendKind::Rules),
+        "openai" => Ok(BackendKind::Openai),
+        "anthropic" => Ok(BackendKind::Anthropic),
+        "replay" => Ok(BackendKind::Replay),
+        other => Err(format!(
+            "unknown backend {other:?}; expected rules, openai, anthropic or replay"
+        )),
+    }
 }
 
 /// A configuration that could not be read or does not make sense.
 #[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
+pub enum ConfigLoadError {
     #[error("config file {path}: cannot be read: {source}")]
     Unreadable {
         path: String,
@@ -240,7 +271,7 @@ pub enum ConfigError {
 impl Config {
     /// Layers the sources in order (defaults, file, the process environment, flags),
     /// then checks the values.
-    pub fn load(file: Option<&Path>, flags: &FlagOverrides) -> Result<Self, ConfigError> {
+    pub fn load(file: Option<&Path>, flags: &FlagOverrides) -> Result<Self, ConfigLoadError> {
         Self::load_with_env(file, flags, Env::prefixed("T2REWARD_"))
     }
 
@@ -250,22 +281,23 @@ impl Config {
         file: Option<&Path>,
         flags: &FlagOverrides,
         env: Env,
-    ) -> Result<Self, ConfigError> {
+    ) -> Result<Self, ConfigLoadError> {
         let mut figment = Figment::from(Serialized::defaults(Config::default()));
         if let Some(path) = file {
             // Read it ourselves: figment treats a missing file as empty, but a named
             // config file that is not there is a mistake worth stopping for.
-            let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Unreadable {
-                path: path.display().to_string(),
-                source,
-            })?;
+            let text =
+                std::fs::read_to_string(path).map_err(|source| ConfigLoadError::Unreadable {
+                    path: path.display().to_string(),
+                    source,
+                })?;
             figment = figment.merge(Toml::string(&text));
         }
-        let env = env.split("__").filter(|key| {
+        let keys = config_keys();
+        let env = env.split("__").filter(move |key| {
             let key = key.as_str();
             let top = key.split(['.']).next().unwrap_or(key);
-            let top = top.split("__").next().unwrap_or(top);
-            ENV_KEYS.iter().any(|known| top.eq_ignore_ascii_case(known))
+            keys.iter().any(|known| top.eq_ignore_ascii_case(known))
         });
         figment = figment.merge(env).merge(Serialized::defaults(flags));
         let config: Config = figment.extract().map_err(Box::new)?;
@@ -273,39 +305,39 @@ impl Config {
         Ok(config)
     }
 
-    fn validate(&self) -> Result<(), ConfigError> {
+    fn validate(&self) -> Result<(), ConfigLoadError> {
         if self.episodes.max_open == 0 {
-            return Err(ConfigError::OutOfRange {
+            return Err(ConfigLoadError::OutOfRange {
                 key: "episodes.max_open",
                 message: "must be at least 1".into(),
             });
         }
         if self.episodes.sweep_interval.is_zero() {
-            return Err(ConfigError::OutOfRange {
+            return Err(ConfigLoadError::OutOfRange {
                 key: "episodes.sweep_interval",
                 message: "must be longer than zero".into(),
             });
         }
         if self.tls.cert.is_some() != self.tls.key.is_some() {
-            return Err(ConfigError::OutOfRange {
+            return Err(ConfigLoadError::OutOfRange {
                 key: "tls",
                 message: "give both tls.cert and tls.key, or neither".into(),
             });
         }
         if self.tls.client_ca.is_some() && self.tls.cert.is_none() {
-            return Err(ConfigError::OutOfRange {
+            return Err(ConfigLoadError::OutOfRange {
                 key: "tls.client_ca",
                 message: "client certificates need TLS: set tls.cert and tls.key".into(),
             });
         }
         if self.episodes.setup_timeout.is_zero() {
-            return Err(ConfigError::OutOfRange {
+            return Err(ConfigLoadError::OutOfRange {
                 key: "episodes.setup_timeout",
                 message: "must be longer than zero".into(),
             });
         }
         if self.episodes.idle_timeout.is_zero() {
-            return Err(ConfigError::OutOfRange {
+            return Err(ConfigLoadError::OutOfRange {
                 key: "episodes.idle_timeout",
                 message: "must be longer than zero".into(),
             });
@@ -317,7 +349,12 @@ impl Config {
 #[cfg(test)]
 mod tests {
     // figment's Jail returns its large error type by design.
-    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::result_large_err)]
+    #![allow(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::result_large_err
+    )]
 
     use super::*;
 
@@ -397,6 +434,162 @@ mod tests {
             assert!(err.to_string().contains("episodes.max_open"), "{err}");
             Ok(())
         });
+    }
+
+    /// The configuration with `vars` (without their prefix) as the only environment.
+    fn from_env(vars: &[(&str, &str)]) -> Config {
+        let mut config = None;
+        figment::Jail::expect_with(|jail| {
+            for (key, value) in vars {
+                jail.set_env(format!("T2RSECTION_{key}"), value);
+            }
+            config = Some(
+                Config::load_with_env(
+                    None,
+                    &FlagOverrides::default(),
+                    Env::prefixed("T2RSECTION_"),
+                )
+                .unwrap(),
+            );
+            Ok(())
+        });
+        config.unwrap()
+    }
+
+    #[test]
+    fn every_section_is_a_key_the_environment_reaches() {
+        let mut keys = config_keys();
+        keys.sort();
+        assert_eq!(
+            keys,
+            [
+                "auth",
+                "episodes",
+                "filter",
+                "grpc_addr",
+                "limits",
+                "log_format",
+                "metrics_addr",
+                "shutdown",
+                "tls",
+                "vlm"
+            ],
+            "a new section needs its environment test below"
+        );
+    }
+
+    #[test]
+    fn top_level_keys_come_from_the_environment() {
+        let config = from_env(&[
+            ("GRPC_ADDR", "127.0.0.1:6100"),
+            ("METRICS_ADDR", "127.0.0.1:6101"),
+            ("LOG_FORMAT", "json"),
+        ]);
+        assert_eq!(config.grpc_addr.to_string(), "127.0.0.1:6100");
+        assert_eq!(config.metrics_addr.to_string(), "127.0.0.1:6101");
+        assert_eq!(config.log_format, LogFormat::Json);
+    }
+
+    #[test]
+    fn episodes_come_from_the_environment() {
+        let config = from_env(&[
+            ("EPISODES__MAX_OPEN", "12"),
+            ("EPISODES__SETUP_TIMEOUT", "45s"),
+        ]);
+        assert_eq!(config.episodes.max_open, 12);
+        assert_eq!(config.episodes.setup_timeout, Duration::from_secs(45));
+    }
+
+    #[test]
+    fn shutdown_comes_from_the_environment() {
+        let config = from_env(&[("SHUTDOWN__GRACE_PERIOD", "3s")]);
+        assert_eq!(config.shutdown.grace_period, Duration::from_secs(3));
+    }
+
+    #[test]
+    fn vlm_comes_from_the_environment_nested_sections_too() {
+        let config = from_env(&[
+            ("VLM__BACKEND", "openai"),
+            ("VLM__BASE_URL", "http://127.0.0.1:9/v1"),
+            ("VLM__BREAKER__FAILURES", "9"),
+            // Not configuration: the API key is read where the backend is built.
+            ("VLM_API_KEY", "secret"),
+        ]);
+        assert_eq!(config.vlm.backend, BackendKind::Openai);
+        assert_eq!(
+            config.vlm.base_url.as_deref(),
+            Some("http://127.0.0.1:9/v1")
+        );
+        assert_eq!(config.vlm.breaker.failures, 9);
+    }
+
+    #[test]
+    fn limits_come_from_the_environment() {
+        let config = from_env(&[
+            ("LIMITS__MAX_TASK_BYTES", "100"),
+            ("LIMITS__MAX_IMAGE_PIXELS", "4096"),
+        ]);
+        assert_eq!(config.limits.max_task_bytes, 100);
+        assert_eq!(config.limits.max_image_pixels, 4096);
+    }
+
+    #[test]
+    fn auth_comes_from_the_environment() {
+        let config = from_env(&[
+            ("AUTH__TOKENS", r#"["actor-a", "actor-b"]"#),
+            ("AUTH__TOKEN_FILE", "/run/secrets/tokens"),
+        ]);
+        assert_eq!(config.auth.tokens, ["actor-a", "actor-b"]);
+        assert_eq!(
+            config.auth.token_file.as_deref(),
+            Some(Path::new("/run/secrets/tokens"))
+        );
+    }
+
+    #[test]
+    fn tls_comes_from_the_environment() {
+        let config = from_env(&[
+            ("TLS__CERT", "/etc/t2reward/cert.pem"),
+            ("TLS__KEY", "/etc/t2reward/key.pem"),
+        ]);
+        assert_eq!(
+            config.tls.cert.as_deref(),
+            Some(Path::new("/etc/t2reward/cert.pem"))
+        );
+        assert_eq!(
+            config.tls.key.as_deref(),
+            Some(Path::new("/etc/t2reward/key.pem"))
+        );
+    }
+
+    #[test]
+    fn one_declaration_gives_the_flag_and_its_key() {
+        use clap::Parser as _;
+        let cli = crate::cli::Cli::try_parse_from([
+            "t2reward",
+            "serve",
+            "--grpc-addr",
+            "127.0.0.1:6200",
+            "--vlm",
+            "replay",
+            "--vlm-timeout",
+            "7s",
+            "--vlm-cassette",
+            "/tmp/answers.jsonl",
+        ])
+        .unwrap();
+        let crate::cli::Command::Serve(args) = cli.command else {
+            panic!("not serve");
+        };
+        let config = Config::load_with_env(None, &args.flags, Env::prefixed("T2RNONE_")).unwrap();
+        assert_eq!(config.grpc_addr.to_string(), "127.0.0.1:6200");
+        assert_eq!(config.vlm.backend, BackendKind::Replay);
+        assert_eq!(config.vlm.timeout, Duration::from_secs(7));
+        assert_eq!(
+            config.vlm.cassette.as_deref(),
+            Some(Path::new("/tmp/answers.jsonl"))
+        );
+        assert!(!config.vlm.record, "an absent switch leaves the key alone");
     }
 
     #[test]

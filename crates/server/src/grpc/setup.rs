@@ -10,9 +10,9 @@ use t2reward_vlm::report::SetupReport;
 use t2reward_vlm::stage::Stage;
 use tokio::time::Instant;
 
+use crate::config::FilterDefaults;
 use crate::core::episode::{Episode, EpisodeInit};
 use crate::core::error::ServiceError;
-use crate::config::FilterDefaults;
 use crate::core::frame::CheckedDetection;
 use crate::grpc::validate;
 use crate::limits::RequestLimits;

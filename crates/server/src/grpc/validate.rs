@@ -10,10 +10,10 @@ use t2reward_proto::v1 as pb;
 use t2reward_vlm::plan::PlanOverrides;
 use t2reward_vlm::query::PromptImage;
 
+use crate::config::FilterDefaults;
 use crate::core::error::{FieldError, FieldPath, ServiceError, filter_setting_error};
 use crate::core::frame::CheckedDetection;
 use crate::grpc::convert;
-use crate::config::FilterDefaults;
 use crate::limits::RequestLimits;
 
 /// INVALID_ARGUMENT when `count` entries at `path` exceed `max`.
