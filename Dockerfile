@@ -8,7 +8,7 @@
 #
 # Inside the container the server binds 0.0.0.0 (gRPC 50051, metrics 9464; see the ENV
 # below), reads /etc/t2reward/t2reward.toml and loads its prompt templates from
-# /etc/t2reward/prompts (a copy of prompts/; mount a directory there to override
+# /etc/t2reward/prompts (a copy of crates/vlm/prompts/; mount a directory there to override
 # templates file by file). Configuration keys are the file's, the T2REWARD_* environment
 # and the `serve` flags; the VLM API key comes only from T2REWARD_VLM_API_KEY.
 
@@ -38,7 +38,7 @@ RUN cargo build --release --locked --package t2reward-server --bin t2reward \
 FROM gcr.io/distroless/cc-debian12:nonroot AS runtime
 COPY --from=builder /out/t2reward /usr/local/bin/t2reward
 COPY deploy/config/t2reward.toml /etc/t2reward/t2reward.toml
-COPY prompts/ /etc/t2reward/prompts/
+COPY crates/vlm/prompts/ /etc/t2reward/prompts/
 # The environment beats the config file, so these hold whatever file is mounted or
 # named; `serve --grpc-addr/--metrics-addr` (or `docker run -e`) still override them.
 ENV T2REWARD_GRPC_ADDR=0.0.0.0:50051 \

@@ -2,7 +2,7 @@
 
     .venv/bin/python fuzz/make_corpus.py
 
-affordance_compile: the reference's example programs (docs/affordance-language.md)
+affordance_compile: the reference's example programs (crates/affordance/language-reference.md)
 and hostile ones. request_validation: protobuf encodings, made with the Python
 package's generated messages, of frames (good and each kind of bad), a PushFrames
 batch, and OpenEpisode requests (a client-given plan, a rules task, a tiny PNG).
@@ -30,7 +30,7 @@ def write(target: str, data: bytes) -> None:
 
 
 def examples() -> list[str]:
-    doc = (ROOT / "docs" / "affordance-language.md").read_text()
+    doc = (ROOT / "crates" / "affordance" / "language-reference.md").read_text()
     return [m.group(1) for m in re.finditer(r"# example: [^\n]+\n(.*?)```", doc, re.S)]
 
 

@@ -29,7 +29,7 @@ configMapGenerator:
     files:
       - t2reward.toml
   # Prompt templates replacing the built-in ones, one file per template named as in
-  # prompts/ (say prompts/objects_caption.j2 copied here and edited); templates not
+  # crates/vlm/prompts/ (say objects_caption.j2 copied here and edited); templates not
   # listed stay the built-in ones. Mounted at /etc/t2reward/prompts.
   - name: t2reward-prompts
     files: []

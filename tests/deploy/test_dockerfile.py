@@ -84,9 +84,10 @@ def test_prompts_are_baked_where_the_image_config_reads_them(image, repo):
     config_path = image.exec_form("CMD")[image.exec_form("CMD").index("--config") + 1]
     config = tomllib.loads(image.to_repo(config_path, repo).read_text())
     prompt_dir = config["vlm"]["prompt_dir"]
-    assert image.to_repo(prompt_dir, repo) == repo / "prompts"
-    assert sorted(p.name for p in (repo / "prompts").glob("*.j2")), "no templates in prompts/"
-    assert files[prompt_dir] == repo / "prompts"
+    templates = repo / "crates" / "vlm" / "prompts"
+    assert image.to_repo(prompt_dir, repo) == templates
+    assert sorted(p.name for p in templates.glob("*.j2")), "no templates in crates/vlm/prompts/"
+    assert files[prompt_dir] == templates
 
 
 def test_the_build_context_holds_everything_the_build_reads(repo, image):

@@ -10,7 +10,7 @@ use t2reward_affordance::{
     AffordanceProgram, CompileContext, ImageSize, LabelTable, Rect, SceneState, Scratch, compile,
 };
 
-const REFERENCE: &str = include_str!("../../../docs/affordance-language.md");
+const REFERENCE: &str = t2reward_affordance::LANGUAGE_REFERENCE;
 
 /// The program marked `# example: NAME` in the reference.
 fn example(name: &str) -> &'static str {

@@ -43,7 +43,7 @@
 //!   point distance.
 //!
 //! The language reference, which the VLM prompt includes verbatim, is
-//! `docs/affordance-language.md`.
+//! [`LANGUAGE_REFERENCE`] (`language-reference.md` in this crate).
 
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
@@ -62,6 +62,10 @@ mod scene;
 mod scratch;
 
 pub use detection::Detection;
+
+/// The language reference in Markdown: what a program may say, with examples. The VLM
+/// prompt embeds it verbatim, and this crate's tests compile its examples.
+pub const LANGUAGE_REFERENCE: &str = include_str!("../language-reference.md");
 pub use error::{CompileError, CompileErrorKind};
 pub use evaluation::{Evaluation, RegionPair};
 pub use geometry::{ImageSize, Point, Rect, RectCapExceeded, RectError, Region};

@@ -9,11 +9,7 @@ use t2reward_affordance::{AffordanceProgram, Outcome};
 
 /// The program marked `# example: NAME` in the reference.
 fn example(name: &str) -> String {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../docs/affordance-language.md"
-    );
-    let doc = std::fs::read_to_string(path).unwrap();
+    let doc = t2reward_affordance::LANGUAGE_REFERENCE;
     let marker = format!("# example: {name}\n");
     let start = doc
         .find(&marker)

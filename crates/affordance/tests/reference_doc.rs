@@ -1,4 +1,4 @@
-//! The language reference (`docs/affordance-language.md`, which the VLM prompt includes)
+//! The language reference (`language-reference.md`, which the VLM prompt includes)
 //! stays true to the implementation: its examples compile, it documents every built-in,
 //! and its limits are the defaults.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -9,11 +9,7 @@ use common::Fixture;
 use t2reward_affordance::{Limits, builtin_signatures};
 
 pub fn reference() -> String {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../docs/affordance-language.md"
-    );
-    std::fs::read_to_string(path).expect("docs/affordance-language.md")
+    t2reward_affordance::LANGUAGE_REFERENCE.to_owned()
 }
 
 /// The ```python blocks of the reference.

@@ -1,6 +1,6 @@
 //! The synthetic tabletop every load episode plays: N cubes, each lowered into its own
 //! bowl and lifted out again, with the *inside* relation per subgoal (the reference
-//! program of `docs/affordance-language.md`).
+//! program of `crates/affordance/language-reference.md`).
 //!
 //! The motion is a fixed cycle of [`TabletopScene::CYCLE`] steps, staggered per
 //! subgoal, so that in every frame some subgoals are satisfied and others not and each

@@ -195,6 +195,10 @@ pub enum SetupError {
     /// The client's plan overrides, image or task are invalid.
     #[error("stage {stage}: {message}")]
     InvalidRequest { stage: Stage, message: String },
+    /// A stage answered for other subgoals than it was asked about: a defect of the
+    /// planner, not of the request.
+    #[error("stage {stage}: {message}")]
+    Inconsistent { stage: Stage, message: String },
     /// A prompt template failed to render (a broken override in the prompt directory).
     #[error("stage {stage}: prompt template {template}: {message}")]
     Prompt {
@@ -213,6 +217,7 @@ impl SetupError {
             SetupError::Unparseable { .. }
             | SetupError::AffordanceRejected { .. }
             | SetupError::UnknownObjects { .. }
+            | SetupError::Inconsistent { .. }
             | SetupError::Prompt { .. } => ErrorKind::Internal,
             SetupError::InvalidRequest { .. } => ErrorKind::InvalidArgument,
         }
@@ -226,6 +231,7 @@ impl SetupError {
             | SetupError::Unparseable { stage, .. }
             | SetupError::UnknownObjects { stage, .. }
             | SetupError::InvalidRequest { stage, .. }
+            | SetupError::Inconsistent { stage, .. }
             | SetupError::Prompt { stage, .. } => *stage,
             SetupError::AffordanceRejected { .. } => Stage::Affordances,
         }

@@ -6,14 +6,17 @@
 //! [`SetupPlanner::recheck`] from Recheck. Every error has a stable [`ErrorKind`] that
 //! maps to one gRPC code and names the [`Stage`] that failed.
 //!
-//! - [`VlmPlanner`] runs the stages against a [`VlmBackend`]: objects (caption, then
-//!   the task-relevant objects, matched to the initial detections' labels), subgoals
+//! - The setup pipeline (`pipeline`, crate-private) is the one place where client
+//!   [`PlanOverrides`] skip stages and are checked, per-subgoal overrides are matched
+//!   to the subgoals, the bounded [`SetupCache`] skips subgoals and affordances for a
+//!   repeated task, the caller's deadline bounds every stage, stage reports are
+//!   written and setup durations recorded. Planners provide only the stages.
+//! - [`VlmPlanner`]'s stages ask a [`VlmBackend`]: objects (caption, then the
+//!   task-relevant objects, matched to the initial detections' labels), subgoals
 //!   (numbered, matched to the objects), then the initial status (yes/no per subgoal,
 //!   concurrent, or one batched query) and the affordance programs (satisfied, then
 //!   unsatisfied showing it; each compiled by `t2reward-affordance`, compile errors sent
-//!   back as repair prompts) side by side. [`PlanOverrides`] skip stages; the bounded
-//!   [`SetupCache`] skips subgoals and affordances for a repeated task; the caller's
-//!   deadline bounds every stage.
+//!   back as repair prompts) side by side.
 //! - Backends: [`OpenAiBackend`] (OpenAI-compatible chat completions),
 //!   [`AnthropicBackend`] (Messages API), [`RecordingBackend`] and [`ReplayBackend`]
 //!   (a JSONL cassette keyed by [`VlmQuery::fingerprint`]). HTTP backends retry 429,
@@ -23,8 +26,9 @@
 //! - [`RulesPlanner`] is not a VLM: a deterministic offline planner over a controlled
 //!   task language (the demo tasks of docs/demo-tasks.md), the default when no VLM is
 //!   configured.
-//! - [`PromptSet`]: the templates of `prompts/`, embedded and overridable from a
-//!   directory; their hash is the prompt version in cache keys and fingerprints.
+//! - [`PromptSet`]: the templates of this crate's `prompts/`, embedded with the
+//!   affordance language reference and overridable from a directory; their hash is the
+//!   prompt version in cache keys and fingerprints.
 //! - [`parse`]: readers for real-world answers; [`label_match`]: names to labels.
 //! - [`set_of_mark`]: numbered boxes drawn on an image for the re-check.
 //! - [`metrics`]: `t2reward_vlm_queries_total`, `t2reward_vlm_query_duration_seconds`,
@@ -47,6 +51,7 @@ pub mod label_match;
 pub mod metrics;
 pub mod openai;
 pub mod parse;
+mod pipeline;
 pub mod plan;
 mod plan_check;
 pub mod planner;

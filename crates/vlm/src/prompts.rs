@@ -1,8 +1,9 @@
-//! The prompt templates, one file per stage in `prompts/`, rendered with minijinja.
-//! They are embedded at build time and may be overridden file by file from a
-//! directory at run time. The prompt version (a hash of every template and of the
+//! The prompt templates, one file per stage in this crate's `prompts/`, rendered with
+//! minijinja. They are embedded at build time and may be overridden file by file from
+//! a directory at run time. The prompt version (a hash of every template and of the
 //! affordance language reference) keys the setup cache and the cassettes, so a changed
-//! prompt never reuses answers to the old one.
+//! prompt never reuses answers to the old one. Everything it hashes is embedded from
+//! the crates themselves, never from docs/: editing documentation changes no version.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -50,7 +51,7 @@ impl Template {
         Template::RecheckSom,
     ];
 
-    /// The file name in `prompts/`.
+    /// The file name in the crate's `prompts/`.
     pub const fn file_name(self) -> &'static str {
         match self {
             Template::ObjectsCaption => "objects_caption.j2",
@@ -71,35 +72,34 @@ impl Template {
 
     const fn embedded(self) -> &'static str {
         match self {
-            Template::ObjectsCaption => include_str!("../../../prompts/objects_caption.j2"),
-            Template::ObjectsList => include_str!("../../../prompts/objects_list.j2"),
-            Template::SubgoalsSystem => include_str!("../../../prompts/subgoals_system.j2"),
-            Template::SubgoalsUser => include_str!("../../../prompts/subgoals_user.j2"),
+            Template::ObjectsCaption => include_str!("../prompts/objects_caption.j2"),
+            Template::ObjectsList => include_str!("../prompts/objects_list.j2"),
+            Template::SubgoalsSystem => include_str!("../prompts/subgoals_system.j2"),
+            Template::SubgoalsUser => include_str!("../prompts/subgoals_user.j2"),
             Template::InitialStatusSystem => {
-                include_str!("../../../prompts/initial_status_system.j2")
+                include_str!("../prompts/initial_status_system.j2")
             }
-            Template::InitialStatusUser => include_str!("../../../prompts/initial_status_user.j2"),
+            Template::InitialStatusUser => include_str!("../prompts/initial_status_user.j2"),
             Template::InitialStatusBatched => {
-                include_str!("../../../prompts/initial_status_batched.j2")
+                include_str!("../prompts/initial_status_batched.j2")
             }
-            Template::AffordanceSystem => include_str!("../../../prompts/affordance_system.j2"),
+            Template::AffordanceSystem => include_str!("../prompts/affordance_system.j2"),
             Template::AffordanceSatisfied => {
-                include_str!("../../../prompts/affordance_satisfied.j2")
+                include_str!("../prompts/affordance_satisfied.j2")
             }
             Template::AffordanceUnsatisfied => {
-                include_str!("../../../prompts/affordance_unsatisfied.j2")
+                include_str!("../prompts/affordance_unsatisfied.j2")
             }
-            Template::AffordanceRepair => include_str!("../../../prompts/affordance_repair.j2"),
-            Template::AnswerRetry => include_str!("../../../prompts/answer_retry.j2"),
-            Template::RecheckSom => include_str!("../../../prompts/recheck_som.j2"),
+            Template::AffordanceRepair => include_str!("../prompts/affordance_repair.j2"),
+            Template::AnswerRetry => include_str!("../prompts/answer_retry.j2"),
+            Template::RecheckSom => include_str!("../prompts/recheck_som.j2"),
         }
     }
 }
 
-/// The affordance language reference, shown verbatim to the VLM (one source of truth
-/// with the documentation).
-pub const AFFORDANCE_LANGUAGE_REFERENCE: &str =
-    include_str!("../../../docs/affordance-language.md");
+/// The affordance language reference, shown verbatim to the VLM: the language crate's
+/// own reference, checked there against the compiler.
+pub const AFFORDANCE_LANGUAGE_REFERENCE: &str = t2reward_affordance::LANGUAGE_REFERENCE;
 
 /// A prompt directory could not be used.
 #[derive(Debug, thiserror::Error)]
@@ -272,6 +272,77 @@ mod tests {
             Err(PromptError::Syntax { .. })
         ));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// The files of `dir` and below whose name ends in `.rs`.
+    fn rust_sources(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                rust_sources(&path, out);
+            } else if path.extension().is_some_and(|ext| ext == "rs") {
+                out.push(path);
+            }
+        }
+    }
+
+    #[test]
+    fn the_version_hashes_the_crates_own_files() {
+        let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let mut parts: Vec<Vec<u8>> = Vec::new();
+        for template in Template::ALL {
+            let file = std::fs::read(crate_dir.join("prompts").join(template.file_name())).unwrap();
+            assert_eq!(
+                file,
+                template.embedded().as_bytes(),
+                "{}",
+                template.file_name()
+            );
+            parts.push(template.file_name().as_bytes().to_vec());
+            parts.push(file);
+        }
+        let reference =
+            std::fs::read(crate_dir.join("../affordance/language-reference.md")).unwrap();
+        assert_eq!(reference, AFFORDANCE_LANGUAGE_REFERENCE.as_bytes());
+        parts.push(reference);
+        let version = &fingerprint(parts.iter().map(Vec::as_slice))[..16];
+        assert_eq!(&**PromptSet::embedded().unwrap().version(), version);
+    }
+
+    #[test]
+    fn nothing_is_embedded_from_outside_the_crates() {
+        // The prompt version must not move when documentation does: the prompt crates
+        // embed only files inside themselves.
+        let crates = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        for name in ["vlm", "affordance"] {
+            let root = crates.join(name).canonicalize().unwrap();
+            let mut sources = Vec::new();
+            rust_sources(&root.join("src"), &mut sources);
+            assert!(sources.len() > 5, "{name}: {sources:?}");
+            for source in sources {
+                let text = std::fs::read_to_string(&source).unwrap();
+                for (at, _) in text.match_indices("include_str!(\"") {
+                    let rest = &text[at + "include_str!(\"".len()..];
+                    let path = &rest[..rest.find('"').unwrap()];
+                    let embedded = source.parent().unwrap().join(path).canonicalize().unwrap();
+                    assert!(
+                        embedded.starts_with(&root),
+                        "{} embeds {path}, outside the crate",
+                        source.display()
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_version_of_the_built_in_prompts() {
+        // A prompt edit changes this on purpose: every recorded cassette and cached plan
+        // is then stale, and should be recorded again.
+        assert_eq!(
+            &**PromptSet::embedded().unwrap().version(),
+            "dd34858e409890cd"
+        );
     }
 
     #[test]
