@@ -2,7 +2,7 @@
 //! (paper Section 3.1 and the appendix prompts).
 //!
 //! The server builds one [`SetupPlanner`] per configured backend from a [`VlmConfig`]
-//! ([`VlmConfig::build_planner`]) and calls [`SetupPlanner::plan`] from OpenEpisode and
+//! ([`VlmConfig::build_planner`], in [`factory`]) and calls [`SetupPlanner::plan`] from OpenEpisode and
 //! [`SetupPlanner::recheck`] from Recheck. Every error has a stable [`ErrorKind`] that
 //! maps to one gRPC code and names the [`Stage`] that failed.
 //!
@@ -45,6 +45,7 @@ pub mod cassette;
 pub mod circuit_breaker;
 pub mod config;
 pub mod error;
+pub mod factory;
 pub mod fingerprint;
 mod http_transport;
 pub mod label_match;
