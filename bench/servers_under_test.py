@@ -1,5 +1,5 @@
 """The two servers the performance benches measure, as child processes on loopback
-ports: ``t2reward serve --vlm rules`` (through :mod:`t2reward.server_process`, as the
+ports: ``t2reward serve --vlm rules`` (through :mod:`tools.server_process`, as the
 tests start it) and the numpy peer (``python -m bench.peer.peer_server``). Each is
 returned once it serves and is stopped with SIGTERM, as a container runtime stops it."""
 
@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from t2reward.server_process import REPO, ServerProcess, clean_environment
+from tools.server_process import REPO, ServerProcess, clean_environment
 
 __all__ = ["REPO", "PeerProcess", "ServerProcess", "start_peer", "start_t2reward"]
 

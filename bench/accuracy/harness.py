@@ -20,7 +20,7 @@ import numpy as np
 
 import t2reward
 from t2reward.envs import SCENES
-from t2reward.server_process import REPO, ServerProcess, find_binary
+from tools.server_process import REPO, ServerProcess, find_binary
 
 from .dataset import DATA_DIR, SPLITS, TIMINGS, SceneDataset, Trajectory, load_scene, split_dir
 from .methods import METHODS, TrajectoryResult, run_do_undo, run_trajectory

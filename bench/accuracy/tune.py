@@ -22,7 +22,7 @@ import numpy as np
 
 import t2reward
 from t2reward.envs import SCENES
-from t2reward.server_process import REPO, ServerProcess, find_binary
+from tools.server_process import REPO, ServerProcess, find_binary
 
 from .dataset import TIMINGS, SceneDataset, Trajectory, load_scene, split_dir
 from .methods import count_rewards, frame_messages, noisy_trajectory, open_planned, rules_plan

@@ -14,6 +14,7 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 import gymnasium
 
@@ -33,10 +34,11 @@ def _flags(h_hat: list[float], truth: list[bool] | None) -> str:
 
 def run(address: str, env_id: str, seed: int, out: Path, vlm_backend: str = "rules") -> int:
     env = gymnasium.make(env_id)
+    scene: Any = env.unwrapped  # a TabletopEnv: its task and expert
     wrapped = T2RewardWrapper(env, address, vlm_backend=vlm_backend, record_trace=True, seed=seed)
     try:
         _, info = wrapped.reset(seed=seed)
-        print(f"task: {env.unwrapped.task}")
+        print(f"task: {scene.task}")
         print(
             f"episode {info['episode_id']}: {len(wrapped.subgoals)} subgoals planned by {vlm_backend or 'the server'}"
         )
@@ -46,7 +48,7 @@ def run(address: str, env_id: str, seed: int, out: Path, vlm_backend: str = "rul
         total, step, done = 0.0, 0, False
         while not done:
             step += 1
-            action = env.unwrapped.expert_action()
+            action = scene.expert_action()
             _, reward, terminated, truncated, info = wrapped.step(action)
             total += reward
             # The plan's subgoal order and the scene's may differ; the scene's truth is

@@ -1,11 +1,16 @@
 """Python exceptions for the gRPC status codes the t2reward service returns.
 
 Every failed call raises a ``T2RewardError`` subclass chosen by status code, carrying
-the code, the server's message and its trailing metadata."""
+the code, the server's message, its trailing metadata and the server's stable error
+kind (``episode_closed``, ``invalid_frame``, ``vlm_unavailable``, ...), read from the
+``t2reward-error`` metadata key, to branch on without parsing the message."""
 
 from __future__ import annotations
 
 import grpc
+
+ERROR_KIND_KEY = "t2reward-error"
+"""The trailing-metadata key in which the server sends its error kind."""
 
 
 class T2RewardError(Exception):
@@ -19,6 +24,13 @@ class T2RewardError(Exception):
         if code is not None:
             self.code = code
         self.metadata = dict(metadata or {})
+
+    @property
+    def kind(self) -> str | None:
+        """The server's stable name of the error (docs/api.md lists them), or None when
+        the failure did not come from the t2reward service (no connection, a proxy, a
+        client-side deadline)."""
+        return self.metadata.get(ERROR_KIND_KEY)
 
     def __str__(self) -> str:
         return f"{self.code.name}: {self.message}"

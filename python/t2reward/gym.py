@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium
+import numpy as np
 
 from .client import CLIENT_TIMEOUT, Client, Episode, Timeout
 from .errors import T2RewardError
@@ -61,7 +62,7 @@ class T2RewardWrapper(gymnasium.Wrapper):
         if not address:
             raise ValueError(f"no service address: pass address= or set {ADDRESS_VARIABLE}")
         self.address = address
-        self._client_options = {"token": token, "root_certificates": root_certificates, "tls": tls}
+        self._client_options: dict[str, Any] = {"token": token, "root_certificates": root_certificates, "tls": tls}
         self._task = task
         self._vlm_backend = vlm_backend
         self._labels = dict(labels or {})
@@ -102,7 +103,7 @@ class T2RewardWrapper(gymnasium.Wrapper):
         frames = info.get("detections") or [[]]
         task = self._task_text()
         self._episode = self.client.open_episode(
-            self.env.render(),
+            cast(np.ndarray, self.env.render()),
             task,
             frames[0],
             labels=self._labels,

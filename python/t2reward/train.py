@@ -90,6 +90,7 @@ def train(
     vec_env = SubprocVecEnv(factories, start_method="forkserver") if actors > 1 else DummyVecEnv(factories)
     try:
         n_steps = max(8, min(128, steps // actors))
+        model: PPO | A2C
         if algo == "ppo":
             model = PPO(
                 "MlpPolicy", vec_env, n_steps=n_steps, batch_size=min(64, n_steps * actors), seed=seed, device="cpu"

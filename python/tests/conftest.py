@@ -11,7 +11,7 @@ from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402
 
-from t2reward.server_process import ServerProcess, find_binary  # noqa: E402
+from tools.server_process import ServerProcess, find_binary  # noqa: E402
 
 BINARY = find_binary()
 

@@ -116,6 +116,51 @@ def test_unknown_episode_is_episode_not_found(client):
     assert "not found" in error.message
 
 
+class FailedCall(grpc.RpcError, grpc.Call):
+    """A failed call as grpcio raises it, with the trailing metadata a server sent."""
+
+    def __init__(self, code, details, trailing):
+        self._code, self._details, self._trailing = code, details, trailing
+
+    def code(self):
+        return self._code
+
+    def details(self):
+        return self._details
+
+    def trailing_metadata(self):
+        return self._trailing
+
+    def initial_metadata(self):
+        return ()
+
+    def is_active(self):
+        return False
+
+    def time_remaining(self):
+        return None
+
+    def cancel(self):
+        return False
+
+    def add_callback(self, callback):
+        return False
+
+
+def test_the_servers_error_kind_is_read_from_the_trailing_metadata():
+    trailing = (("t2reward-error", "episode_closed"),)
+    closed = FailedCall(grpc.StatusCode.NOT_FOUND, "episode 00 not found: it was closed 3s ago", trailing)
+    error = t2reward.errors.from_rpc_error(closed)
+    assert isinstance(error, t2reward.EpisodeNotFound)
+    assert error.kind == "episode_closed"
+    assert error.metadata == {"t2reward-error": "episode_closed"}
+    # A status that did not come from the service (a proxy, the client's own deadline)
+    # has no kind.
+    proxy = t2reward.errors.from_rpc_error(FailedCall(grpc.StatusCode.UNAVAILABLE, "upstream connect error", ()))
+    assert isinstance(proxy, t2reward.Unavailable)
+    assert proxy.kind is None
+
+
 def test_invalid_request_is_invalid_argument(client):
     with pytest.raises(t2reward.InvalidArgument) as caught:
         client.open_episode(image(), "")

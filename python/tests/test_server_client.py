@@ -104,6 +104,24 @@ def test_frames_of_a_closed_episode_are_not_found(client, scene):
         client.push_frames(episode.id, [])
 
 
+def test_errors_carry_the_servers_kind(client, scene):
+    env, info = scene
+    with pytest.raises(t2reward.EpisodeNotFound) as unknown:
+        client.get_episode("0" * 32)
+    assert unknown.value.kind == "episode_not_found"
+    episode = open_scene(client, env, info)
+    with pytest.raises(t2reward.InvalidArgument) as bad_box:
+        episode.push([[("red cube", 50, 10, 40, 20)]])  # x1 > x2
+    assert bad_box.value.kind == "invalid_frame"
+    episode.close()
+    with pytest.raises(t2reward.EpisodeNotFound) as closed:
+        client.push_frames(episode.id, [])
+    assert closed.value.kind == "episode_closed"
+    with pytest.raises(t2reward.InvalidArgument) as outside_the_language:
+        client.open_episode(env.render(), "Juggle the bowls", info["detections"][0], vlm_backend="rules")
+    assert outside_the_language.value.kind == "invalid_plan"
+
+
 def test_a_plan_given_in_full_needs_no_image(client, scene):
     env, info = scene
     planned = open_scene(client, env, info)

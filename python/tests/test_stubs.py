@@ -3,12 +3,12 @@
 import shutil
 from pathlib import Path
 
-from t2reward import stubgen
+from tools import stubgen
 
 
 def test_checked_in_stubs_are_fresh():
     problems = stubgen.stale_files()
-    assert problems == [], "stale stubs, run `python -m t2reward.stubgen`: " + "; ".join(problems)
+    assert problems == [], "stale stubs, run `python -m tools.stubgen`: " + "; ".join(problems)
 
 
 def test_staleness_is_detected_when_the_proto_changes(tmp_path: Path):

@@ -15,7 +15,7 @@ if str(REPO) not in sys.path:
 
 import pytest  # noqa: E402
 
-from t2reward.server_process import ServerProcess, find_binary  # noqa: E402
+from tools.server_process import ServerProcess, find_binary  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -14,7 +14,7 @@ from episode_traffic import EpisodeTraffic
 from image_layout import ImageLayout
 from prometheus_process import PrometheusProcess, adapted_config
 
-from t2reward.server_process import ServerProcess, clean_environment
+from tools.server_process import ServerProcess, clean_environment
 
 REPO = Path(__file__).resolve().parents[2]
 DEPLOY = REPO / "deploy"

@@ -13,7 +13,7 @@ from pathlib import Path
 import requests
 import yaml
 
-from t2reward.server_process import free_port
+from tools.server_process import free_port
 
 
 def tool(name: str) -> str:

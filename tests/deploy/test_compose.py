@@ -17,7 +17,7 @@ import yaml
 from durations import seconds
 
 from conftest import DEPLOY, host_args, image_environment
-from t2reward.server_process import clean_environment
+from tools.server_process import clean_environment
 
 COMPOSE_FILE = DEPLOY / "compose.yaml"
 

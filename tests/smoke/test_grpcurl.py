@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from t2reward.server_process import ServerProcess, find_binary
+from tools.server_process import ServerProcess, find_binary
 
 BINARY = find_binary()
 GRPCURL = shutil.which("grpcurl") or str(Path(sys.executable).with_name("grpcurl"))

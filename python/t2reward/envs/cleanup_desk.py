@@ -16,6 +16,7 @@ with it.
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 
 import numpy as np
 from gymnasium import spaces
@@ -143,7 +144,7 @@ class CleanupDeskEnv(TabletopEnv):
             return Primitive(name, succeeded=self._gripper.empty)
         contents = [c for c in CUBES if self._in_drawer(c)]
         start = self._opening
-        frames = []
+        frames: list[Callable[[], None]] = []
         for q in straight_path(np.array([start, 0, 0]), np.array([goal, 0, 0]), self.motion_frames):
             frames.append(functools.partial(self._slide, float(q[0]), contents))
         return Primitive(name, True, frames)

@@ -21,7 +21,7 @@ def rests_at(position: np.ndarray, support_height: float) -> bool:
 def inside_bowl(cube: np.ndarray, bowl: np.ndarray, inner_radius: float, floor_height: float) -> bool:
     """The cube rests on the bowl's floor (not on another cube in it, not above it)."""
     horizontal = np.linalg.norm(cube[:2] - bowl[:2])
-    return horizontal <= inner_radius - CUBE_SIZE / 2.0 and rests_at(cube, bowl[2] + floor_height)
+    return bool(horizontal <= inner_radius - CUBE_SIZE / 2.0) and rests_at(cube, bowl[2] + floor_height)
 
 
 def on_flat(cube: np.ndarray, centre: np.ndarray, half_extent: float, floor_height: float) -> bool:

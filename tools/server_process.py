@@ -1,7 +1,7 @@
 """The ``t2reward`` server binary as a child process on free loopback ports, for tests,
 benchmarks and scripts that need a real server::
 
-    from t2reward.server_process import ServerProcess, find_binary
+    from tools.server_process import ServerProcess, find_binary
 
     with ServerProcess(find_binary()) as server:
         client = t2reward.Client(server.grpc_addr)
@@ -22,8 +22,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[2]
-"""The source checkout this package is installed from (editable installs)."""
+REPO = Path(__file__).resolve().parents[1]
+"""The source checkout these tools belong to."""
 
 BINARY_VARIABLE = "T2REWARD_BIN"
 

@@ -1,10 +1,12 @@
-"""Generates the gRPC stubs in ``t2reward/v1`` from the repository's ``proto/`` tree.
+"""Generates the gRPC stubs in ``python/t2reward/v1`` from the repository's ``proto/``
+tree.
 
 The stubs are checked in so that installing the package needs no protoc; a test
-regenerates them into a temporary directory and fails when they differ.
+regenerates them into a temporary directory and fails when they differ. Run from the
+repository root:
 
-    python -m t2reward.stubgen            # rewrite python/t2reward/v1/*_pb2*.py[i]
-    python -m t2reward.stubgen --check    # exit 1 when they are stale
+    python -m tools.stubgen            # rewrite python/t2reward/v1/*_pb2*.py[i]
+    python -m tools.stubgen --check    # exit 1 when they are stale
 """
 
 from __future__ import annotations
@@ -15,10 +17,13 @@ import sys
 import tempfile
 from pathlib import Path
 
-PACKAGE_ROOT = Path(__file__).resolve().parent.parent
-"""The directory holding the ``t2reward`` package (``python/`` in the repository)."""
+REPO = Path(__file__).resolve().parents[1]
+"""The source checkout."""
 
-PROTO_ROOT = PACKAGE_ROOT.parent / "proto"
+PACKAGE_ROOT = REPO / "python"
+"""The directory holding the ``t2reward`` package."""
+
+PROTO_ROOT = REPO / "proto"
 """The repository's proto include root."""
 
 GENERATED_SUFFIXES = ("_pb2.py", "_pb2.pyi", "_pb2_grpc.py")
@@ -86,7 +91,7 @@ def stale_files(package_root: Path = PACKAGE_ROOT, proto_root: Path = PROTO_ROOT
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m t2reward.stubgen", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m tools.stubgen", description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="only report stale stubs, exit 1 if any")
     args = parser.parse_args(argv)
     if args.check:
