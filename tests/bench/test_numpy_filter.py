@@ -1,7 +1,7 @@
 """The numpy filter of bench/peer behaves as the crate's filter is specified to: the
 same resampling edge cases as the crate's unit tests, the paper's motion and
 likelihood, hold for unobserved subgoals, and the crate's whole-episode behaviour
-tests (crates/filter/tests/behaviour.rs) with their thresholds."""
+tests (crates/filter/tests/it/behaviour.rs) with their thresholds."""
 
 from __future__ import annotations
 

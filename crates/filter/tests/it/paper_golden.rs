@@ -1,6 +1,6 @@
 //! The `paper` model reproduces Algorithm 1 bit for bit: h_hat and rewards of a long
 //! pseudo-random episode are compared with a fixture recorded before any other model
-//! existed. `T2REWARD_BLESS=1 cargo test -p t2reward-filter --test paper_golden`
+//! existed. `T2REWARD_BLESS=1 cargo test -p t2reward-filter --test it paper_golden`
 //! rewrites the fixture (only ever on purpose: the point is that it does not change).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -103,11 +103,12 @@ fn paper_model_is_bit_identical_to_the_recorded_algorithm_1() {
     for (config, h0, stream) in runs {
         actual += &record(config, &h0, stream);
     }
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/paper_golden.txt");
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/it/fixtures/paper_golden.txt");
     if std::env::var_os("T2REWARD_BLESS").is_some() {
         std::fs::write(&path, &actual).unwrap();
     }
-    let expected = std::fs::read_to_string(&path).expect("fixture tests/fixtures/paper_golden.txt");
+    let expected =
+        std::fs::read_to_string(&path).expect("fixture tests/it/fixtures/paper_golden.txt");
     assert!(
         actual == expected,
         "the paper model's output changed (first difference at line {})",

@@ -1,9 +1,7 @@
 //! The Anthropic backend sends the Messages API shape (x-api-key, anthropic-version,
 //! system string, base64 image block) and plans like the OpenAI one.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
+use crate::common;
 
 use common::scene;
 use t2reward_fake_vlm::{ANTHROPIC_KEY, FakeStage, FakeVlm, MODEL};

@@ -1,7 +1,6 @@
 //! Every built-in function, attribute and operator, evaluated on hand-made boxes.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use common::{Fixture, close, rect};
 use t2reward_affordance::{Limits, Outcome, Point, Rect, SceneState, Scratch, UndefinedKind};

@@ -1,9 +1,7 @@
 //! A repeated task over the same objects reuses the cached subgoals and programs: the
 //! second setup asks only for the objects and the initial status.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
+use crate::common;
 
 use common::scene;
 use t2reward_fake_vlm::{FakeStage, FakeVlm};

@@ -1,9 +1,7 @@
 //! The initial-status VQA runs one query per subgoal, concurrently: with every answer
 //! delayed, the server sees all of them in flight at once.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

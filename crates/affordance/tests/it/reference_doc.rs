@@ -1,9 +1,8 @@
 //! The language reference (`language-reference.md`, which the VLM prompt includes)
 //! stays true to the implementation: its examples compile, it documents every built-in,
 //! and its limits are the defaults.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use common::Fixture;
 use t2reward_affordance::{Limits, builtin_signatures};

@@ -1,8 +1,7 @@
 //! The reference's programs for the four demo relations (inside, on top of, left of,
 //! opened), evaluated on hand-made boxes of the 640 x 480 demo image.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use common::{Fixture, centred, close, rect};
 use t2reward_affordance::{AffordanceProgram, Outcome};

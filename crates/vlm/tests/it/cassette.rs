@@ -1,9 +1,7 @@
 //! Recording a real backend's answers into a cassette, then replaying them: the same
 //! plan with no HTTP call; a query the cassette lacks fails clearly.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
+use crate::common;
 
 use std::path::PathBuf;
 

@@ -1,8 +1,7 @@
 //! Compile errors name the position and the fix, so the VLM pipeline can send them back
 //! as a repair prompt.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use common::{Fixture, IMAGE};
 use t2reward_affordance::{

@@ -3,9 +3,8 @@
 //!
 //! "Early" is shown by where the error points: the parser gives up within the first
 //! `max_depth` links of a chain, however long the chain is.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use common::Fixture;
 use t2reward_affordance::{

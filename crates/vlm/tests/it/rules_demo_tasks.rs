@@ -1,9 +1,7 @@
 //! The rules planner plans the four demo tasks of docs/demo-tasks.md from their
 //! initial boxes (640 x 480, camera in front of and above the table), h0 included.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

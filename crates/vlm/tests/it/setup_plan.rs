@@ -1,9 +1,7 @@
 //! A full setup against the fake OpenAI-compatible server yields the expected plan,
 //! with well-formed requests and a truthful report.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
+use crate::common;
 
 use common::scene;
 use t2reward_fake_vlm::{FakeStage, FakeVlm, MODEL};

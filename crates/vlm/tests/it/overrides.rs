@@ -1,9 +1,7 @@
 //! Client plan overrides skip their stages; invalid ones are INVALID_ARGUMENT naming
 //! the stage.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
+use crate::common;
 
 use common::scene;
 use t2reward_fake_vlm::{FakeStage, FakeVlm, satisfied_program};

@@ -1,9 +1,7 @@
 //! Transient failures are retried; lasting ones and unreadable answers fail with the
 //! kind the server maps to a status code, naming the stage.
 
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
-
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

@@ -1,9 +1,7 @@
 //! The Set-of-Mark re-check draws the tracked boxes on a new image and asks for missed
 //! objects; a new object regenerates the plan, keeping the subgoals that did not change.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

@@ -3,9 +3,7 @@
 //! the answer quoted, before any later stage spends queries on them; an over-long
 //! program goes back as a repair prompt. Nothing refused is cached.
 
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
-
-mod common;
+use crate::common;
 
 use common::scene;
 use t2reward_fake_vlm::{FakeStage, FakeVlm};

@@ -1,9 +1,7 @@
 //! The pipeline records its queries, setup and re-check durations and cache hits under
 //! the documented names with bounded labels, whichever planner provides the stages.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

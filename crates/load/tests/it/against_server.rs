@@ -2,8 +2,6 @@
 //! 127.0.0.1:0: every frame sent is applied, every decision frame answered, and the
 //! report's fields are filled in. No timing is asserted.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use std::net::SocketAddr;
 
 use clap::Parser;

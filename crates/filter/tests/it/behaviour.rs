@@ -1,6 +1,6 @@
 //! The paper model's behaviour over whole episodes: evidence of a satisfied subgoal
 //! raises its h_hat, a hidden target leaves it steady, undoing a subgoal is punished in
-//! `signed` mode and paid in the paper's `abs` mode. `decision_step.rs` has the
+//! `signed` mode and paid in the paper's `abs` mode. `decision_step` has the
 //! service's default model.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]

@@ -1,8 +1,7 @@
 //! Any input either compiles or returns an error, and whatever compiles evaluates on any
 //! scene without panicking, to finite, non-negative distances that match its regions.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
+use crate::common;
 
 use common::{DIAGONAL, IMAGE, close};
 use proptest::prelude::*;

@@ -1,9 +1,7 @@
 //! A program that does not compile is sent back with the compiler's line:column error,
 //! and the repaired program is accepted.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
+use crate::common;
 
 use common::scene;
 use t2reward_fake_vlm::{FakeStage, FakeVlm};

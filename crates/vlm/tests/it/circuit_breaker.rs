@@ -2,9 +2,7 @@
 //! with UNAVAILABLE and send nothing; after the cool-down one trial request (no
 //! retries) decides whether the breaker closes again or stays open.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
+use crate::common;
 
 use std::sync::Arc;
 use std::time::Duration;
