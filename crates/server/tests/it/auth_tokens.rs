@@ -48,114 +48,54 @@ async fn tokens_guard_the_api_and_bind_episodes_to_their_opener() {
         .open_episode(common::inside_episode(1))
         .await
         .unwrap_err();
-    assert_eq!(status.code(), Code::Unauthenticated);
-    assert!(
-        status.message().contains("authorization: Bearer"),
-        "{}",
-        status.message()
-    );
+    common::assert_status(&status, Code::Unauthenticated, "authorization: Bearer");
 
     let mut wrong = with_token(channel.clone(), "actor-c");
-    let status = wrong
-        .open_episode(common::inside_episode(1))
-        .await
-        .unwrap_err();
+    let status = wrong.open_episode(common::inside_episode(1)).await;
+    let status = status.unwrap_err();
     assert_eq!(status.code(), Code::Unauthenticated);
     assert_eq!(status.message(), "invalid bearer token");
 
     let mut a = with_token(channel.clone(), "actor-a");
-    let mut b = with_token(channel.clone(), "actor-b");
-    let id = a
-        .open_episode(common::inside_episode(1))
-        .await
-        .unwrap()
-        .into_inner()
-        .episode_id;
+    let mut b = with_token(channel, "actor-b");
+    let opened = a.open_episode(common::inside_episode(1)).await;
+    let id = opened.unwrap().into_inner().episode_id;
     let frames = vec![common::moving_frame(4)];
-    a.push_frames(pb::PushFramesRequest {
-        episode_id: id.clone(),
-        frames: frames.clone(),
-    })
-    .await
-    .unwrap();
+    a.push_frames(common::push_request(&id, frames.clone()))
+        .await
+        .unwrap();
 
     // Another token sees nothing: the same answer as for an id that never existed.
-    let status = b
-        .get_episode(pb::GetEpisodeRequest {
-            episode_id: id.clone(),
-            include_trace: false,
-        })
-        .await
-        .unwrap_err();
+    let status = b.get_episode(common::get_request(&id)).await.unwrap_err();
     assert_eq!(status.code(), Code::NotFound);
     assert_eq!(status.message(), format!("episode {id} not found"));
-    let status = b
-        .push_frames(pb::PushFramesRequest {
-            episode_id: id.clone(),
-            frames,
-        })
-        .await
-        .unwrap_err();
-    assert_eq!(status.code(), Code::NotFound);
-    let status = b
-        .close_episode(pb::CloseEpisodeRequest {
-            episode_id: id.clone(),
-        })
-        .await
-        .unwrap_err();
-    assert_eq!(status.code(), Code::NotFound);
+    let status = b.push_frames(common::push_request(&id, frames)).await;
+    assert_eq!(status.unwrap_err().code(), Code::NotFound);
+    let status = b.close_episode(common::close_request(&id)).await;
+    assert_eq!(status.unwrap_err().code(), Code::NotFound);
     let request = pb::StreamFramesRequest {
         episode_id: id.clone(),
         frame: Some(common::moving_frame(5)),
     };
-    let status = b
-        .stream_frames(tokio_stream::iter(vec![request]))
-        .await
-        .unwrap()
-        .into_inner()
-        .message()
-        .await
-        .unwrap_err();
-    assert_eq!(status.code(), Code::NotFound);
+    let call = b.stream_frames(tokio_stream::iter(vec![request])).await;
+    assert_eq!(common::stream_error(call).await.code(), Code::NotFound);
 
     // The owner still has it, untouched by the other's attempts.
-    let state = a
-        .get_episode(pb::GetEpisodeRequest {
-            episode_id: id.clone(),
-            include_trace: false,
-        })
-        .await
-        .unwrap()
-        .into_inner();
-    assert_eq!(state.counters.unwrap().frames, 1);
-    a.close_episode(pb::CloseEpisodeRequest { episode_id: id })
-        .await
-        .unwrap();
+    let state = a.get_episode(common::get_request(&id)).await.unwrap();
+    assert_eq!(state.into_inner().counters.unwrap().frames, 1);
+    a.close_episode(common::close_request(&id)).await.unwrap();
 
     // Health needs no token.
-    let mut health = tonic_health::pb::health_client::HealthClient::new(channel);
-    health
-        .check(tonic_health::pb::HealthCheckRequest {
-            service: String::new(),
-        })
-        .await
-        .unwrap();
+    common::health(&server).await;
 
     let page = common::scrape(&server).await;
-    assert!(
-        page.contains(r#"t2reward_auth_failures_total{reason="missing"} 1"#),
-        "{page}"
-    );
-    assert!(
-        page.contains(r#"t2reward_auth_failures_total{reason="invalid"} 1"#),
-        "{page}"
-    );
-    // Refused calls are accounted like any other, with their code.
-    assert!(
-        page.contains(
-            r#"t2reward_rpc_duration_seconds_count{method="OpenEpisode",code="UNAUTHENTICATED"} 2"#
-        ),
-        "{page}"
-    );
+    for series in [
+        r#"t2reward_auth_failures_total{reason="missing"} 1"#,
+        r#"t2reward_auth_failures_total{reason="invalid"} 1"#,
+        // Refused calls are accounted like any other, with their code.
+        r#"t2reward_rpc_duration_seconds_count{method="OpenEpisode",code="UNAUTHENTICATED"} 2"#,
+    ] {
+        assert!(page.contains(series), "{series} not in\n{page}");
+    }
     server.shutdown().await;
 }

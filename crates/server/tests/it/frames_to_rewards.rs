@@ -10,11 +10,7 @@ use t2reward_proto::v1 as pb;
 async fn a_cube_moving_into_the_bowl_earns_its_reward() {
     let server = common::start().await;
     let mut client = common::client(&server).await;
-    let opened = client
-        .open_episode(common::inside_episode(11))
-        .await
-        .unwrap()
-        .into_inner();
+    let opened = common::open(&mut client, common::inside_episode(11)).await;
     assert_eq!(opened.episode_id.len(), 32);
     let plan = opened.plan.unwrap();
     assert_eq!(plan.subgoals.len(), 1);
@@ -28,15 +24,7 @@ async fn a_cube_moving_into_the_bowl_earns_its_reward() {
     let settled = common::episode_state(&mut client, &id).await.h_hat[0];
     assert!(settled < 0.2, "the cube starts outside the bowl: {settled}");
     let requests = common::moving_frame_requests(&id, 60);
-    let mut updates = client
-        .stream_frames(tokio_stream::iter(requests))
-        .await
-        .unwrap()
-        .into_inner();
-    let mut received = Vec::new();
-    while let Some(update) = updates.message().await.unwrap() {
-        received.push(update);
-    }
+    let received = common::stream_all(&mut client, requests).await;
     let indices: Vec<u64> = received.iter().map(|u| u.frame_index).collect();
     assert_eq!(
         indices,
@@ -69,8 +57,8 @@ async fn a_cube_moving_into_the_bowl_earns_its_reward() {
 
     let state = client
         .get_episode(pb::GetEpisodeRequest {
-            episode_id: id.clone(),
             include_trace: true,
+            ..common::get_request(&id)
         })
         .await
         .unwrap()
@@ -96,13 +84,7 @@ async fn a_cube_moving_into_the_bowl_earns_its_reward() {
     assert_eq!(evidence.d1, 0.0);
     assert!(evidence.d0 > 0.02, "{evidence:?}");
 
-    let summary = client
-        .close_episode(pb::CloseEpisodeRequest { episode_id: id })
-        .await
-        .unwrap()
-        .into_inner()
-        .summary
-        .unwrap();
+    let summary = common::close_summary(&mut client, &id).await;
     assert_eq!((summary.frames, summary.decisions), (60, 12));
     assert!(summary.done);
     assert!((summary.total_reward - total).abs() < 1e-9);
@@ -115,21 +97,9 @@ async fn the_same_seed_and_frames_give_the_same_rewards() {
     let mut client = common::client(&server).await;
     let mut runs = Vec::new();
     for _ in 0..2 {
-        let id = client
-            .open_episode(common::inside_episode(7))
-            .await
-            .unwrap()
-            .into_inner()
-            .episode_id;
+        let id = common::open_inside(&mut client, 7).await;
         let frames: Vec<pb::Frame> = (0..30).map(common::moving_frame).collect();
-        let reply = client
-            .push_frames(pb::PushFramesRequest {
-                episode_id: id,
-                frames,
-            })
-            .await
-            .unwrap()
-            .into_inner();
+        let reply = common::push(&mut client, &id, frames).await.unwrap();
         runs.push(
             reply
                 .updates
@@ -147,11 +117,8 @@ async fn the_same_seed_and_frames_give_the_same_rewards() {
 async fn the_default_filter_is_switching_and_the_papers_is_one_setting_away() {
     let server = common::start().await;
     let mut client = common::client(&server).await;
-    let default = client
-        .open_episode(common::inside_episode(3))
+    let default = common::open(&mut client, common::inside_episode(3))
         .await
-        .unwrap()
-        .into_inner()
         .filter
         .unwrap();
     assert_eq!(default.motion, pb::MotionModel::Switching as i32);
@@ -160,7 +127,7 @@ async fn the_default_filter_is_switching_and_the_papers_is_one_setting_away() {
 
     let mut request = common::inside_episode(3);
     request.filter.as_mut().unwrap().motion = pb::MotionModel::Paper as i32;
-    let opened = client.open_episode(request).await.unwrap().into_inner();
+    let opened = common::open(&mut client, request).await;
     let paper = opened.filter.unwrap();
     assert_eq!(paper.motion, pb::MotionModel::Paper as i32);
     assert_eq!(paper.likelihood, pb::LikelihoodModel::Paper as i32);
@@ -177,19 +144,14 @@ async fn a_wrong_h0_is_settled_on_the_initial_detections_and_earns_nothing() {
     // h0 says the cube is in the bowl; the first frame's boxes show it outside.
     let mut request = common::inside_episode(5);
     request.plan.as_mut().unwrap().initial_status = vec![true];
-    let opened = client.open_episode(request).await.unwrap().into_inner();
+    let opened = common::open(&mut client, request).await;
     assert!(opened.plan.unwrap().subgoals[0].initially_satisfied);
     let state = common::episode_state(&mut client, &opened.episode_id).await;
     assert!(state.h_hat[0] < 0.2, "settled: {:?}", state.h_hat);
 
     // The first decision, with the cube still outside, pays about nothing.
     let requests = common::moving_frame_requests(&opened.episode_id, 5);
-    let mut updates = client
-        .stream_frames(tokio_stream::iter(requests))
-        .await
-        .unwrap()
-        .into_inner();
-    let first = updates.message().await.unwrap().unwrap();
+    let first = &common::stream_all(&mut client, requests).await[0];
     assert!(first.h_hat[0] < 0.5, "{first:?}");
     assert!(first.reward.abs() < 0.2, "{first:?}");
 }

@@ -18,20 +18,10 @@ fn frame_with(index: u64, d: pb::Detection) -> pb::Frame {
 async fn every_bad_frame_is_rejected_with_its_field() {
     let server = common::start().await;
     let mut client = common::client(&server).await;
-    let id = client
-        .open_episode(common::inside_episode(3))
+    let id = common::open_inside(&mut client, 3).await;
+    let good = common::push(&mut client, &id, vec![common::moving_frame(10)])
         .await
-        .unwrap()
-        .into_inner()
-        .episode_id;
-    let good = client
-        .push_frames(pb::PushFramesRequest {
-            episode_id: id.clone(),
-            frames: vec![common::moving_frame(10)],
-        })
-        .await
-        .unwrap()
-        .into_inner();
+        .unwrap();
     let before = good.h_hat.clone();
 
     let cube = |b| common::detection("red cube", b);
@@ -87,22 +77,14 @@ async fn every_bad_frame_is_rejected_with_its_field() {
         ),
     ];
     for (frame, expected) in cases {
-        let status = client
-            .push_frames(pb::PushFramesRequest {
-                episode_id: id.clone(),
-                frames: vec![frame],
-            })
+        let status = common::push(&mut client, &id, vec![frame])
             .await
             .unwrap_err();
-        assert_eq!(status.code(), Code::InvalidArgument, "{expected}");
-        assert!(
-            status.message().starts_with(expected),
-            "expected {expected:?}, got {:?}",
-            status.message()
-        );
+        common::assert_status_starts(&status, Code::InvalidArgument, expected);
         assert_eq!(
-            status.metadata().get("t2reward-error").unwrap(),
-            "invalid_frame"
+            common::error_kind(&status),
+            Some("invalid_frame"),
+            "{expected}"
         );
     }
 
@@ -120,18 +102,8 @@ async fn every_bad_frame_is_rejected_with_its_field() {
         frame_with(12, cube(common::bbox(9.0, 9.0, 1.0, 1.0))),
         common::moving_frame(13),
     ];
-    let status = client
-        .push_frames(pb::PushFramesRequest {
-            episode_id: id.clone(),
-            frames: batch,
-        })
-        .await
-        .unwrap_err();
-    assert!(
-        status.message().starts_with("frame 12:"),
-        "{}",
-        status.message()
-    );
+    let status = common::push(&mut client, &id, batch).await.unwrap_err();
+    common::assert_status_starts(&status, Code::InvalidArgument, "frame 12:");
     let state = common::episode_state(&mut client, &id).await;
     assert_eq!(state.counters.unwrap().last_frame_index, 11);
 
@@ -146,28 +118,16 @@ async fn every_bad_frame_is_rejected_with_its_field() {
             frame: Some(frame_with(21, cube(common::bbox(f32::NAN, 0.0, 1.0, 1.0)))),
         },
     ];
-    let mut stream = client
-        .stream_frames(tokio_stream::iter(requests))
-        .await
-        .unwrap()
-        .into_inner();
-    let status = stream.message().await.unwrap_err();
-    assert_eq!(status.code(), Code::InvalidArgument);
-    assert!(
-        status
-            .message()
-            .starts_with("frame 21: detections[0].box.x1"),
-        "{}",
-        status.message()
+    let call = client.stream_frames(tokio_stream::iter(requests)).await;
+    let status = common::stream_error(call).await;
+    common::assert_status_starts(
+        &status,
+        Code::InvalidArgument,
+        "frame 21: detections[0].box.x1",
     );
-    let reply = client
-        .push_frames(pb::PushFramesRequest {
-            episode_id: id,
-            frames: vec![common::moving_frame(21)],
-        })
+    let reply = common::push(&mut client, &id, vec![common::moving_frame(21)])
         .await
-        .unwrap()
-        .into_inner();
+        .unwrap();
     assert_eq!(reply.frames_seen, 4);
     server.shutdown().await;
 }
@@ -176,80 +136,31 @@ async fn every_bad_frame_is_rejected_with_its_field() {
 async fn a_stream_must_name_one_episode_and_carry_frames() {
     let server = common::start().await;
     let mut client = common::client(&server).await;
-    let id = client
-        .open_episode(common::inside_episode(4))
-        .await
-        .unwrap()
-        .into_inner()
-        .episode_id;
-    let other = client
-        .open_episode(common::inside_episode(5))
-        .await
-        .unwrap()
-        .into_inner()
-        .episode_id;
+    let id = common::open_inside(&mut client, 4).await;
+    let other = common::open_inside(&mut client, 5).await;
+    let message = |episode_id: &str, frame: Option<pb::Frame>| pb::StreamFramesRequest {
+        episode_id: episode_id.to_owned(),
+        frame,
+    };
 
-    let unnamed = vec![pb::StreamFramesRequest {
-        episode_id: String::new(),
-        frame: Some(common::moving_frame(0)),
-    }];
-    let status = client
-        .stream_frames(tokio_stream::iter(unnamed))
-        .await
-        .unwrap()
-        .into_inner()
-        .message()
-        .await
-        .unwrap_err();
-    assert_eq!(status.code(), Code::InvalidArgument);
-    assert!(
-        status
-            .message()
-            .contains("first message of a stream must name the episode"),
-        "{}",
-        status.message()
-    );
-
-    let switching = vec![
-        pb::StreamFramesRequest {
-            episode_id: id.clone(),
-            frame: Some(common::moving_frame(0)),
-        },
-        pb::StreamFramesRequest {
-            episode_id: other,
-            frame: Some(common::moving_frame(1)),
-        },
+    let cases = [
+        (
+            vec![message("", Some(common::moving_frame(0)))],
+            "first message of a stream must name the episode",
+        ),
+        (
+            vec![
+                message(&id, Some(common::moving_frame(0))),
+                message(&other, Some(common::moving_frame(1))),
+            ],
+            "a stream serves one episode",
+        ),
+        (vec![message(&id, None)], "each message must carry a frame"),
     ];
-    let status = client
-        .stream_frames(tokio_stream::iter(switching))
-        .await
-        .unwrap()
-        .into_inner()
-        .message()
-        .await
-        .unwrap_err();
-    assert!(
-        status.message().contains("a stream serves one episode"),
-        "{}",
-        status.message()
-    );
-
-    let frameless = vec![pb::StreamFramesRequest {
-        episode_id: id,
-        frame: None,
-    }];
-    let status = client
-        .stream_frames(tokio_stream::iter(frameless))
-        .await
-        .unwrap()
-        .into_inner()
-        .message()
-        .await
-        .unwrap_err();
-    assert!(
-        status.message().contains("each message must carry a frame"),
-        "{}",
-        status.message()
-    );
+    for (requests, expected) in cases {
+        let call = client.stream_frames(tokio_stream::iter(requests)).await;
+        let status = common::stream_error(call).await;
+        common::assert_status(&status, Code::InvalidArgument, expected);
+    }
     server.shutdown().await;
 }

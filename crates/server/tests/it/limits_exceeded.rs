@@ -22,12 +22,7 @@ async fn each_limit_names_its_field() {
     let mut client = common::client(&server).await;
     let mut expect = async |request: pb::OpenEpisodeRequest, prefix: &str| {
         let status = client.open_episode(request).await.unwrap_err();
-        assert_eq!(status.code(), Code::InvalidArgument, "{}", status.message());
-        assert!(
-            status.message().starts_with(prefix),
-            "expected {prefix:?}, got {:?}",
-            status.message()
-        );
+        common::assert_status_starts(&status, Code::InvalidArgument, prefix);
     };
 
     let base = common::inside_episode(1);
@@ -81,22 +76,15 @@ async fn each_limit_names_its_field() {
     .await;
 
     // Per frame and per call.
-    let id = client
-        .open_episode(base)
-        .await
-        .unwrap()
-        .into_inner()
-        .episode_id;
-    let too_many = pb::Frame {
+    let id = common::open(&mut client, base).await.episode_id;
+    let frame_of = |detections| pb::Frame {
         index: 1,
-        detections: vec![common::detection("red cube", common::bbox(1.0, 1.0, 2.0, 2.0)); 3],
+        detections,
         decision: false,
     };
-    let status = client
-        .push_frames(pb::PushFramesRequest {
-            episode_id: id.clone(),
-            frames: vec![too_many],
-        })
+    let unit_box = common::bbox(1.0, 1.0, 2.0, 2.0);
+    let too_many = frame_of(vec![common::detection("red cube", unit_box); 3]);
+    let status = common::push(&mut client, &id, vec![too_many])
         .await
         .unwrap_err();
     assert_eq!(status.code(), Code::InvalidArgument);
@@ -104,19 +92,8 @@ async fn each_limit_names_its_field() {
         status.message(),
         "frame 1: detections: has 3 detections, at most 2 allowed"
     );
-    let long = pb::Frame {
-        index: 1,
-        detections: vec![common::detection(
-            "x".repeat(13).as_str(),
-            common::bbox(1.0, 1.0, 2.0, 2.0),
-        )],
-        decision: false,
-    };
-    let status = client
-        .push_frames(pb::PushFramesRequest {
-            episode_id: id.clone(),
-            frames: vec![long],
-        })
+    let long = frame_of(vec![common::detection(&"x".repeat(13), unit_box)]);
+    let status = common::push(&mut client, &id, vec![long])
         .await
         .unwrap_err();
     assert_eq!(
@@ -124,13 +101,7 @@ async fn each_limit_names_its_field() {
         "frame 1: detections[0].label: is 13 bytes long, at most 12 allowed"
     );
     let frames: Vec<pb::Frame> = (0..4).map(common::moving_frame).collect();
-    let status = client
-        .push_frames(pb::PushFramesRequest {
-            episode_id: id.clone(),
-            frames,
-        })
-        .await
-        .unwrap_err();
+    let status = common::push(&mut client, &id, frames).await.unwrap_err();
     assert_eq!(status.message(), "frames: has 4 entries, at most 3 allowed");
 
     let state = common::episode_state(&mut client, &id).await;
@@ -148,13 +119,11 @@ async fn an_image_over_the_byte_limit_is_refused() {
     let mut client = common::client(&server).await;
     let image = common::png(64, 64);
     assert!(image.len() > 100);
-    let status = client
-        .open_episode(pb::OpenEpisodeRequest {
-            image: image.clone(),
-            ..common::inside_episode(1)
-        })
-        .await
-        .unwrap_err();
+    let request = pb::OpenEpisodeRequest {
+        image: image.clone(),
+        ..common::inside_episode(1)
+    };
+    let status = client.open_episode(request).await.unwrap_err();
     assert_eq!(status.code(), Code::InvalidArgument);
     assert_eq!(
         status.message(),

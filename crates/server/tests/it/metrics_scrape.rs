@@ -21,26 +21,12 @@ async fn metrics_count_episodes_frames_and_calls() {
     // The real binary in its own process, whose metrics count this test's calls only.
     let server = ServedBinary::start(env!("CARGO_BIN_EXE_t2reward"), &[]).await;
     let mut client = common::client(&server).await;
-    let opened = client
-        .open_episode(common::inside_episode(5))
-        .await
-        .unwrap()
-        .into_inner();
+    let id = common::open_inside(&mut client, 5).await;
     let frames: Vec<pb::Frame> = (0..10).map(common::moving_frame).collect();
-    let pushed = client
-        .push_frames(pb::PushFramesRequest {
-            episode_id: opened.episode_id.clone(),
-            frames,
-        })
-        .await
-        .unwrap()
-        .into_inner();
+    let pushed = common::push(&mut client, &id, frames).await.unwrap();
     assert_eq!(pushed.updates.len(), 2, "frames 4 and 9 are decisions");
     let _ = client
-        .get_episode(pb::GetEpisodeRequest {
-            episode_id: "0".repeat(32),
-            include_trace: false,
-        })
+        .get_episode(common::get_request(&"0".repeat(32)))
         .await;
 
     let page = common::scrape(&server).await;
@@ -83,12 +69,7 @@ async fn metrics_count_episodes_frames_and_calls() {
         );
     }
 
-    client
-        .close_episode(pb::CloseEpisodeRequest {
-            episode_id: opened.episode_id,
-        })
-        .await
-        .unwrap();
+    common::close_summary(&mut client, &id).await;
     let page = common::scrape(&server).await;
     assert_eq!(
         value_of(&page, r#"t2reward_episodes_closed_total{reason="closed"}"#),

@@ -11,10 +11,7 @@ use tonic::transport::Channel;
 
 /// A frame of the PlaceSameColor scene with the red cube at the red bowl's centre.
 fn red_cube_in_bowl(index: u64, with_blue_bowl: bool) -> pb::Frame {
-    let mut detections: Vec<pb::Detection> = scene::DETECTIONS
-        .iter()
-        .map(|(label, [x1, y1, x2, y2])| common::detection(label, common::bbox(*x1, *y1, *x2, *y2)))
-        .collect();
+    let mut detections = common::scene_detections();
     detections[1] = common::detection("red cube", common::bbox(405.0, 280.0, 435.0, 310.0));
     if with_blue_bowl {
         detections.push(common::detection(
@@ -34,25 +31,14 @@ async fn a_missed_object_revises_the_plan_and_keeps_unchanged_subgoals() {
     let vlm = t2reward_fake_vlm::FakeVlm::start().await;
     let server = common::start_with_vlm(&vlm.openai_url(), |_| {}).await;
     let mut client = common::client(&server).await;
-    let opened = client
-        .open_episode(common::place_same_color_episode())
-        .await
-        .unwrap()
-        .into_inner();
+    let opened = common::open(&mut client, common::place_same_color_episode()).await;
     let id = opened.episode_id;
     let plan = opened.plan.unwrap();
     let texts: Vec<&str> = plan.subgoals.iter().map(|s| s.text.as_str()).collect();
     assert_eq!(texts, scene::SUBGOALS);
 
     let frames: Vec<pb::Frame> = (1..=20).map(|i| red_cube_in_bowl(i, false)).collect();
-    let pushed = client
-        .push_frames(pb::PushFramesRequest {
-            episode_id: id.clone(),
-            frames,
-        })
-        .await
-        .unwrap()
-        .into_inner();
+    let pushed = common::push(&mut client, &id, frames).await.unwrap();
     let before = pushed.h_hat.clone();
     assert!(before[0] > 0.5, "the red cube is in its bowl: {before:?}");
 
@@ -102,14 +88,9 @@ async fn a_missed_object_revises_the_plan_and_keeps_unchanged_subgoals() {
     assert_eq!(state.plan.unwrap().subgoals.len(), 3);
 
     // Frames go on under the revised plan, the blue bowl now tracked.
-    let more = client
-        .push_frames(pb::PushFramesRequest {
-            episode_id: id,
-            frames: vec![red_cube_in_bowl(21, true)],
-        })
+    let more = common::push(&mut client, &id, vec![red_cube_in_bowl(21, true)])
         .await
-        .unwrap()
-        .into_inner();
+        .unwrap();
     assert_eq!(more.frames_seen, 21);
     assert_eq!(more.updates.len(), 1);
     assert!(more.h_hat[0] > 0.5);

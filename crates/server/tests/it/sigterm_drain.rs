@@ -8,7 +8,6 @@ use std::time::Duration;
 
 use common::served_binary::ServedBinary;
 
-use t2reward_proto::v1 as pb;
 use t2reward_proto::v1::reward_service_client::RewardServiceClient;
 use tonic_health::pb::HealthCheckRequest;
 use tonic_health::pb::health_check_response::ServingStatus;
@@ -21,45 +20,11 @@ async fn sigterm_drains_then_exits_zero() {
         &[("T2REWARD_SHUTDOWN__GRACE_PERIOD", "1500ms")],
     )
     .await;
-    let addr = server.grpc_addr.clone();
-
-    let channel = tonic::transport::Endpoint::from_shared(format!("http://{addr}"))
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
+    let channel = common::channel(&server).await;
     let mut client = RewardServiceClient::new(channel.clone());
-    let id = client
-        .open_episode(common::inside_episode(9))
-        .await
-        .unwrap()
-        .into_inner()
-        .episode_id;
-
-    let (tx, rx) = tokio::sync::mpsc::channel(8);
-    let mut updates = client
-        .stream_frames(tokio_stream::wrappers::ReceiverStream::new(rx))
-        .await
-        .unwrap()
-        .into_inner();
-    let send = |i: u64| {
-        let tx = tx.clone();
-        let id = id.clone();
-        async move {
-            let frame = pb::Frame {
-                decision: true,
-                ..common::moving_frame(i)
-            };
-            tx.send(pb::StreamFramesRequest {
-                episode_id: id,
-                frame: Some(frame),
-            })
-            .await
-            .unwrap();
-        }
-    };
-    send(0).await;
-    assert_eq!(updates.message().await.unwrap().unwrap().frame_index, 0);
+    let id = common::open_inside(&mut client, 9).await;
+    let mut stream = common::FrameStream::open(&mut client, &id).await;
+    stream.step().await;
 
     server.sigterm().await;
 
@@ -91,20 +56,15 @@ async fn sigterm_drains_then_exits_zero() {
         "{}",
         refused.message()
     );
-    send(1).await;
-    assert_eq!(
-        updates.message().await.unwrap().unwrap().frame_index,
-        1,
-        "streams carry on during the grace period"
-    );
+    // The stream carries on during the grace period: frame 1 is answered.
+    stream.step().await;
 
     // After it: the stream ends with UNAVAILABLE and the process exits 0.
-    let end = tokio::time::timeout(Duration::from_secs(10), updates.message())
+    let end = tokio::time::timeout(Duration::from_secs(10), stream.end())
         .await
-        .unwrap()
-        .unwrap_err();
+        .unwrap();
     assert_eq!(end.code(), tonic::Code::Unavailable);
-    drop(tx);
+    drop(stream);
     let exit = tokio::time::timeout(Duration::from_secs(20), server.child.wait())
         .await
         .unwrap()

@@ -17,7 +17,6 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
-use t2reward_proto::v1 as pb;
 use t2reward_proto::v1::reward_service_client::RewardServiceClient;
 use tonic::transport::{Channel, Endpoint};
 
@@ -74,42 +73,23 @@ impl ServerProcess {
 
 /// Opens an episode and streams its frames; returns its id and the rewards it got.
 async fn open_and_stream(client: &mut RewardServiceClient<Channel>, seed: u64) -> (String, u64) {
-    let id = client
-        .open_episode(common::inside_episode(seed))
-        .await
-        .unwrap()
-        .into_inner()
-        .episode_id;
+    let id = common::open_inside(client, seed).await;
     let requests = common::moving_frame_requests(&id, FRAMES);
-    let mut updates = client
-        .stream_frames(tokio_stream::iter(requests))
-        .await
-        .unwrap()
-        .into_inner();
-    let mut rewards = 0;
-    while let Some(update) = updates.message().await.unwrap() {
-        assert!(update.reward.is_finite());
-        rewards += 1;
-    }
-    (id, rewards)
+    let updates = common::stream_all(client, requests).await;
+    assert!(updates.iter().all(|u| u.reward.is_finite()), "{updates:?}");
+    (id, updates.len() as u64)
 }
 
 /// Closes an episode that took all its frames.
-async fn close(client: &mut RewardServiceClient<Channel>, id: String) {
-    let summary = client
-        .close_episode(pb::CloseEpisodeRequest { episode_id: id })
-        .await
-        .unwrap()
-        .into_inner()
-        .summary
-        .unwrap();
+async fn close(client: &mut RewardServiceClient<Channel>, id: &str) {
+    let summary = common::close_summary(client, id).await;
     assert_eq!(summary.frames, FRAMES, "every frame was applied");
 }
 
 /// Opens, streams and closes one episode; returns the rewards it got.
 async fn one_episode(client: &mut RewardServiceClient<Channel>, seed: u64) -> u64 {
     let (id, rewards) = open_and_stream(client, seed).await;
-    close(client, id).await;
+    close(client, &id).await;
     rewards
 }
 
@@ -127,7 +107,7 @@ async fn episode_footprint_kib(server: &ServerProcess) -> f64 {
     }
     let (held, _) = server.memory_kib();
     for id in ids {
-        close(&mut client, id).await;
+        close(&mut client, &id).await;
     }
     held.saturating_sub(before) as f64 / HELD as f64
 }

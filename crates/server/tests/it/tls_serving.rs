@@ -33,12 +33,8 @@ async fn the_api_is_served_over_tls() {
         .await
         .unwrap();
     let mut client = RewardServiceClient::new(channel);
-    let opened = client
-        .open_episode(common::inside_episode(1))
-        .await
-        .unwrap()
-        .into_inner();
-    assert_eq!(opened.episode_id.len(), 32);
+    let id = common::open_inside(&mut client, 1).await;
+    assert_eq!(id.len(), 32);
 
     let plain = Endpoint::from_shared(format!("http://127.0.0.1:{port}"))
         .unwrap()

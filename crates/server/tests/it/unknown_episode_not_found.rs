@@ -13,61 +13,34 @@ async fn unknown_episode_is_not_found() {
     let server = common::start().await;
     let mut client = common::client(&server).await;
 
-    let get = client
-        .get_episode(pb::GetEpisodeRequest {
-            episode_id: UNKNOWN.into(),
-            include_trace: false,
-        })
-        .await
-        .unwrap_err();
+    let get = client.get_episode(common::get_request(UNKNOWN)).await;
+    let get = get.unwrap_err();
     assert_eq!(get.code(), Code::NotFound);
     assert_eq!(get.message(), format!("episode {UNKNOWN} not found"));
-    assert_eq!(
-        get.metadata().get("t2reward-error").unwrap(),
-        "episode_not_found"
-    );
+    assert_eq!(common::error_kind(&get), Some("episode_not_found"));
 
-    let close = client
-        .close_episode(pb::CloseEpisodeRequest {
-            episode_id: UNKNOWN.into(),
-        })
-        .await
-        .unwrap_err();
-    assert_eq!(close.code(), Code::NotFound);
+    let close = client.close_episode(common::close_request(UNKNOWN)).await;
+    assert_eq!(close.unwrap_err().code(), Code::NotFound);
 
     let push = client
-        .push_frames(pb::PushFramesRequest {
-            episode_id: UNKNOWN.into(),
-            frames: vec![pb::Frame::default()],
-        })
-        .await
-        .unwrap_err();
-    assert_eq!(push.code(), Code::NotFound);
+        .push_frames(common::push_request(UNKNOWN, vec![pb::Frame::default()]))
+        .await;
+    assert_eq!(push.unwrap_err().code(), Code::NotFound);
 
     let request = pb::StreamFramesRequest {
         episode_id: UNKNOWN.into(),
         frame: Some(pb::Frame::default()),
     };
-    let mut stream = client
+    let call = client
         .stream_frames(tokio_stream::iter(vec![request]))
-        .await
-        .unwrap()
-        .into_inner();
-    let streamed = stream.message().await.unwrap_err();
-    assert_eq!(streamed.code(), Code::NotFound);
+        .await;
+    assert_eq!(common::stream_error(call).await.code(), Code::NotFound);
 
-    let malformed = client
-        .get_episode(pb::GetEpisodeRequest {
-            episode_id: "nope".into(),
-            include_trace: false,
-        })
-        .await
-        .unwrap_err();
-    assert_eq!(malformed.code(), Code::InvalidArgument);
-    assert!(
-        malformed.message().contains("32 hex digits"),
-        "{}",
-        malformed.message()
+    let malformed = client.get_episode(common::get_request("nope")).await;
+    common::assert_status(
+        &malformed.unwrap_err(),
+        Code::InvalidArgument,
+        "32 hex digits",
     );
     server.shutdown().await;
 }

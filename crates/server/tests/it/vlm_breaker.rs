@@ -65,14 +65,8 @@ async fn a_dead_vlm_opens_the_breaker_and_setups_fail_fast() {
         async move { client.open_episode(request).await.unwrap_err() }
     });
     for status in futures::future::join_all(opens).await {
-        assert_eq!(status.code(), Code::Unavailable, "{}", status.message());
-        assert!(
-            status
-                .message()
-                .contains("its circuit breaker is open after 2 consecutive failed request(s)"),
-            "{}",
-            status.message()
-        );
+        let open = "its circuit breaker is open after 2 consecutive failed request(s)";
+        common::assert_status(&status, Code::Unavailable, open);
     }
     assert_eq!(
         scene.vlm.requests(),

@@ -228,12 +228,17 @@ pub fn place_same_color_episode() -> pb::OpenEpisodeRequest {
     pb::OpenEpisodeRequest {
         task: scene::TASK.into(),
         image: png(scene::WIDTH, scene::HEIGHT),
-        initial_detections: scene::DETECTIONS
-            .iter()
-            .map(|(label, [x1, y1, x2, y2])| detection(label, bbox(*x1, *y1, *x2, *y2)))
-            .collect(),
+        initial_detections: scene_detections(),
         ..Default::default()
     }
+}
+
+/// The detections of the PlaceSameColor scene's first frame.
+pub fn scene_detections() -> Vec<pb::Detection> {
+    t2reward_fake_vlm::scene::DETECTIONS
+        .iter()
+        .map(|(label, [x1, y1, x2, y2])| detection(label, bbox(*x1, *y1, *x2, *y2)))
+        .collect()
 }
 
 /// `message` as a request with a `grpc-timeout` of `timeout`.
@@ -258,19 +263,121 @@ pub async fn health(
         .status()
 }
 
+/// GetEpisode of `episode_id` without the trace.
+pub fn get_request(episode_id: &str) -> pb::GetEpisodeRequest {
+    pb::GetEpisodeRequest {
+        episode_id: episode_id.to_owned(),
+        include_trace: false,
+    }
+}
+
+/// PushFrames of `frames` to `episode_id`.
+pub fn push_request(episode_id: &str, frames: Vec<pb::Frame>) -> pb::PushFramesRequest {
+    pb::PushFramesRequest {
+        episode_id: episode_id.to_owned(),
+        frames,
+    }
+}
+
+/// CloseEpisode of `episode_id`.
+pub fn close_request(episode_id: &str) -> pb::CloseEpisodeRequest {
+    pb::CloseEpisodeRequest {
+        episode_id: episode_id.to_owned(),
+    }
+}
+
+/// OpenEpisode of `request`, which must succeed.
+pub async fn open(
+    client: &mut RewardServiceClient<Channel>,
+    request: pb::OpenEpisodeRequest,
+) -> pb::OpenEpisodeResponse {
+    client.open_episode(request).await.unwrap().into_inner()
+}
+
+/// Opens [`inside_episode`] with `seed`; returns the episode's id.
+pub async fn open_inside(client: &mut RewardServiceClient<Channel>, seed: u64) -> String {
+    open(client, inside_episode(seed)).await.episode_id
+}
+
+/// PushFrames of `frames` to `episode_id`.
+pub async fn push(
+    client: &mut RewardServiceClient<Channel>,
+    episode_id: &str,
+    frames: Vec<pb::Frame>,
+) -> Result<pb::PushFramesResponse, tonic::Status> {
+    let pushed = client.push_frames(push_request(episode_id, frames)).await;
+    pushed.map(tonic::Response::into_inner)
+}
+
 /// GetEpisode of `episode_id` without the trace, which must succeed.
 pub async fn episode_state(
     client: &mut RewardServiceClient<Channel>,
     episode_id: &str,
 ) -> pb::GetEpisodeResponse {
     client
-        .get_episode(pb::GetEpisodeRequest {
-            episode_id: episode_id.to_owned(),
-            include_trace: false,
-        })
+        .get_episode(get_request(episode_id))
         .await
         .unwrap()
         .into_inner()
+}
+
+/// CloseEpisode of `episode_id`, which must succeed; returns the episode's summary.
+pub async fn close_summary(
+    client: &mut RewardServiceClient<Channel>,
+    episode_id: &str,
+) -> pb::EpisodeSummary {
+    let closed = client.close_episode(close_request(episode_id)).await;
+    closed.unwrap().into_inner().summary.unwrap()
+}
+
+/// Every update a StreamFrames call of `requests` answers, which must all succeed.
+pub async fn stream_all(
+    client: &mut RewardServiceClient<Channel>,
+    requests: Vec<pb::StreamFramesRequest>,
+) -> Vec<pb::RewardUpdate> {
+    let call = client.stream_frames(tokio_stream::iter(requests)).await;
+    let mut updates = call.unwrap().into_inner();
+    let mut received = Vec::new();
+    while let Some(update) = updates.message().await.unwrap() {
+        received.push(update);
+    }
+    received
+}
+
+/// The error a StreamFrames call ends with before any update, given the call's
+/// result (taken as a result so that a client of any transport can make the call).
+pub async fn stream_error(
+    call: Result<tonic::Response<tonic::Streaming<pb::RewardUpdate>>, tonic::Status>,
+) -> tonic::Status {
+    call.unwrap().into_inner().message().await.unwrap_err()
+}
+
+/// Asserts that `status` has `code` and a message containing `part`.
+pub fn assert_status(status: &tonic::Status, code: tonic::Code, part: &str) {
+    assert_eq!(status.code(), code, "{}", status.message());
+    assert!(
+        status.message().contains(part),
+        "expected {part:?} in {:?}",
+        status.message()
+    );
+}
+
+/// Asserts that `status` has `code` and a message starting with `prefix`.
+pub fn assert_status_starts(status: &tonic::Status, code: tonic::Code, prefix: &str) {
+    assert_status(status, code, prefix);
+    assert!(
+        status.message().starts_with(prefix),
+        "expected {prefix:?} first in {:?}",
+        status.message()
+    );
+}
+
+/// The stable error kind the server puts in a status's metadata, if any.
+pub fn error_kind(status: &tonic::Status) -> Option<&str> {
+    status
+        .metadata()
+        .get(t2reward_server::grpc::status::ERROR_KIND_KEY)
+        .and_then(|v| v.to_str().ok())
 }
 
 /// The StreamFrames requests of frames `0..count` of [`moving_frame`]'s path for
@@ -330,5 +437,10 @@ impl FrameStream {
         assert_eq!(update.frame_index, self.next);
         self.next += 1;
         update
+    }
+
+    /// The status the server ends the stream with while the client keeps it open.
+    pub async fn end(&mut self) -> tonic::Status {
+        self.updates.message().await.unwrap_err()
     }
 }

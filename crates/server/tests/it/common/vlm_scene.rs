@@ -7,7 +7,6 @@ use t2reward_fake_vlm::FakeVlm;
 use t2reward_proto::v1 as pb;
 use t2reward_proto::v1::reward_service_client::RewardServiceClient;
 use t2reward_server::config::Config;
-use t2reward_server::grpc::status::ERROR_KIND_KEY;
 use t2reward_server::server::ServerHandle;
 use tonic::Code;
 use tonic::transport::Channel;
@@ -56,12 +55,7 @@ impl VlmScene<ServedBinary> {
 impl<S: Served> VlmScene<S> {
     async fn over(vlm: FakeVlm, server: S) -> Self {
         let mut client = super::client(&server).await;
-        let id = client
-            .open_episode(super::inside_episode(3))
-            .await
-            .unwrap()
-            .into_inner()
-            .episode_id;
+        let id = super::open_inside(&mut client, 3).await;
         let mut bystander = FrameStream::open(&mut client, &id).await;
         bystander.step().await;
         assert_eq!(vlm.requests(), 0, "the client-given plan asks no VLM");
@@ -91,10 +85,7 @@ impl<S: Served> VlmScene<S> {
         let status = self.open(deadline).await.unwrap_err();
         assert_eq!(status.code(), code, "{}", status.message());
         assert_eq!(
-            status
-                .metadata()
-                .get(ERROR_KIND_KEY)
-                .and_then(|v| v.to_str().ok()),
+            super::error_kind(&status),
             Some(kind),
             "{}",
             status.message()
