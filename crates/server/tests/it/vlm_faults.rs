@@ -13,71 +13,144 @@ use crate::common;
 use std::time::Duration;
 
 use common::vlm_scene::{DEADLINE, VlmScene};
-use t2reward_fake_vlm::{FakeStage, Fault};
+use futures::FutureExt as _;
+use t2reward_fake_vlm::{FakeStage, Fault, Script};
 use t2reward_proto::v1 as pb;
+use t2reward_server::config::Config;
 use tonic::Code;
 
-#[tokio::test]
-async fn a_slow_vlm_ends_with_deadline_exceeded_naming_the_stage() {
-    let mut scene = VlmScene::start().await;
-    scene.vlm.script(|s| {
-        s.delay.insert(FakeStage::Subgoals, Duration::from_secs(30));
-    });
-    let message = scene
-        .open_fails(
-            Duration::from_millis(1500),
-            Code::DeadlineExceeded,
-            "setup_deadline_exceeded",
-        )
-        .await;
-    assert!(
-        message.contains("stage subgoals: the setup deadline ran out"),
-        "{message}"
-    );
-    scene.assert_healthy_after_recovery(Duration::ZERO).await;
+/// A fault of the VLM during a setup, and the status the setup must end with.
+struct FaultCase {
+    name: &'static str,
+    config: fn(&mut Config),
+    fault: fn(&mut Script),
+    deadline: Duration,
+    code: Code,
+    kind: &'static str,
+    /// Parts of the status message.
+    says: &'static [&'static str],
+    /// The requests the VLM got, where the case counts them.
+    requests: Option<usize>,
+}
+
+const FAULTS: &[FaultCase] = &[
+    FaultCase {
+        name: "a slow VLM ends with DEADLINE_EXCEEDED naming the stage",
+        config: |_| {},
+        fault: |s| {
+            s.delay.insert(FakeStage::Subgoals, Duration::from_secs(30));
+        },
+        deadline: Duration::from_millis(1500),
+        code: Code::DeadlineExceeded,
+        kind: "setup_deadline_exceeded",
+        says: &["stage subgoals: the setup deadline ran out"],
+        requests: None,
+    },
+    FaultCase {
+        name: "server errors end with UNAVAILABLE after one try and two retries",
+        config: |_| {},
+        fault: |s| s.outage = Some(Fault::Status(500)),
+        deadline: DEADLINE,
+        code: Code::Unavailable,
+        kind: "vlm_unavailable",
+        says: &["stage objects: openai answered HTTP 500 after 3 attempt(s)"],
+        requests: Some(3),
+    },
+    FaultCase {
+        name: "rate limits end with UNAVAILABLE",
+        config: |_| {},
+        fault: |s| {
+            s.outage = Some(Fault::Status(429));
+            s.retry_after = Some(0);
+        },
+        deadline: DEADLINE,
+        code: Code::Unavailable,
+        kind: "vlm_unavailable",
+        says: &["HTTP 429 after 3 attempt(s)"],
+        requests: None,
+    },
+    FaultCase {
+        name: "connections dropped mid-answer end with UNAVAILABLE",
+        config: |_| {},
+        fault: |s| s.outage = Some(Fault::CutShort),
+        deadline: DEADLINE,
+        code: Code::Unavailable,
+        kind: "vlm_unavailable",
+        says: &["is unreachable after 3 attempt(s)"],
+        requests: None,
+    },
+    FaultCase {
+        name: "garbage ends with INTERNAL quoting the answer",
+        config: |_| {},
+        fault: |s| s.garbage.push(FakeStage::Subgoals),
+        deadline: DEADLINE,
+        code: Code::Internal,
+        kind: "vlm_answer_unusable",
+        says: &[
+            "stage subgoals: unreadable answer after 2 attempt(s)",
+            "answer began: \"I am a teapot. I am a teapot.",
+        ],
+        requests: None,
+    },
+    FaultCase {
+        name: "a body that is not JSON ends with INTERNAL quoting it",
+        config: |_| {},
+        fault: |s| s.outage = Some(Fault::NotJson),
+        deadline: DEADLINE,
+        code: Code::Internal,
+        kind: "vlm_answer_unusable",
+        says: &["malformed response: not JSON", "502 Bad Gateway"],
+        requests: None,
+    },
+    FaultCase {
+        name: "a wrong number of batched answers ends with INTERNAL quoting it",
+        config: |c| c.vlm.vqa_mode = t2reward_vlm::config::VqaMode::Batched,
+        fault: |s| s.batched_answers = Some(5),
+        deadline: DEADLINE,
+        code: Code::Internal,
+        kind: "vlm_answer_unusable",
+        says: &[
+            "stage initial_status",
+            "5 numbered answers for 3 subgoals",
+            "1. No\\n2. No\\n3. Yes\\n4. No\\n5. No",
+        ],
+        requests: None,
+    },
+];
+
+impl FaultCase {
+    /// The setup ends as the case says, and the server stays healthy and recovers.
+    async fn check(&self) {
+        let mut scene = VlmScene::start_with(self.config).await;
+        scene.vlm.script(self.fault);
+        let message = scene.open_fails(self.deadline, self.code, self.kind).await;
+        for part in self.says {
+            assert!(
+                message.contains(part),
+                "{}: {part:?} not in {message}",
+                self.name
+            );
+        }
+        if let Some(requests) = self.requests {
+            assert_eq!(scene.vlm.requests(), requests, "{}", self.name);
+        }
+        scene.assert_healthy_after_recovery(Duration::ZERO).await;
+    }
 }
 
 #[tokio::test]
-async fn server_errors_end_with_unavailable() {
-    let mut scene = VlmScene::start().await;
-    scene.vlm.script(|s| s.outage = Some(Fault::Status(500)));
-    let message = scene
-        .open_fails(DEADLINE, Code::Unavailable, "vlm_unavailable")
-        .await;
-    assert!(
-        message.contains("stage objects: openai answered HTTP 500 after 3 attempt(s)"),
-        "{message}"
-    );
-    assert_eq!(scene.vlm.requests(), 3, "one try and two retries");
-    scene.assert_healthy_after_recovery(Duration::ZERO).await;
-}
-
-#[tokio::test]
-async fn rate_limits_end_with_unavailable() {
-    let mut scene = VlmScene::start().await;
-    scene.vlm.script(|s| {
-        s.outage = Some(Fault::Status(429));
-        s.retry_after = Some(0);
-    });
-    let message = scene
-        .open_fails(DEADLINE, Code::Unavailable, "vlm_unavailable")
-        .await;
-    assert!(message.contains("HTTP 429 after 3 attempt(s)"), "{message}");
-    scene.assert_healthy_after_recovery(Duration::ZERO).await;
-}
-
-#[tokio::test]
-async fn connections_dropped_mid_answer_end_with_unavailable() {
-    let mut scene = VlmScene::start().await;
-    scene.vlm.script(|s| s.outage = Some(Fault::CutShort));
-    let message = scene
-        .open_fails(DEADLINE, Code::Unavailable, "vlm_unavailable")
-        .await;
-    assert!(
-        message.contains("is unreachable after 3 attempt(s)"),
-        "{message}"
-    );
-    scene.assert_healthy_after_recovery(Duration::ZERO).await;
+async fn each_fault_ends_the_setup_with_its_status_and_leaves_the_server_healthy() {
+    // One case at a time: the scenes would share this test's one runtime thread, and a
+    // setup ended by its deadline must not wait on the others. Every case runs; the
+    // failing ones are named.
+    let mut failed = Vec::new();
+    for case in FAULTS {
+        let run = std::panic::AssertUnwindSafe(case.check()).catch_unwind();
+        if run.await.is_err() {
+            failed.push(case.name);
+        }
+    }
+    assert!(failed.is_empty(), "failed: {failed:?}");
 }
 
 #[tokio::test]
@@ -89,39 +162,6 @@ async fn a_dropped_connection_that_recovers_on_retry_still_opens_the_episode() {
     let opened = scene.open(DEADLINE).await.unwrap();
     assert_eq!(opened.plan.unwrap().subgoals.len(), 3);
     assert_eq!(scene.vlm.count(FakeStage::Caption), 3);
-    scene.assert_healthy_after_recovery(Duration::ZERO).await;
-}
-
-#[tokio::test]
-async fn garbage_ends_with_internal_quoting_the_answer() {
-    let mut scene = VlmScene::start().await;
-    scene.vlm.script(|s| s.garbage.push(FakeStage::Subgoals));
-    let message = scene
-        .open_fails(DEADLINE, Code::Internal, "vlm_answer_unusable")
-        .await;
-    assert!(
-        message.contains("stage subgoals: unreadable answer after 2 attempt(s)"),
-        "{message}"
-    );
-    assert!(
-        message.contains("answer began: \"I am a teapot. I am a teapot."),
-        "{message}"
-    );
-    scene.assert_healthy_after_recovery(Duration::ZERO).await;
-}
-
-#[tokio::test]
-async fn a_body_that_is_not_json_ends_with_internal_quoting_it() {
-    let mut scene = VlmScene::start().await;
-    scene.vlm.script(|s| s.outage = Some(Fault::NotJson));
-    let message = scene
-        .open_fails(DEADLINE, Code::Internal, "vlm_answer_unusable")
-        .await;
-    assert!(
-        message.contains("malformed response: not JSON"),
-        "{message}"
-    );
-    assert!(message.contains("502 Bad Gateway"), "{message}");
     scene.assert_healthy_after_recovery(Duration::ZERO).await;
 }
 
@@ -139,14 +179,8 @@ async fn subgoals_that_do_not_match_the_clients_statuses_are_invalid_argument() 
         .open_episode(common::with_deadline(request, DEADLINE))
         .await
         .unwrap_err();
-    assert_eq!(status.code(), Code::InvalidArgument, "{}", status.message());
-    assert!(
-        status
-            .message()
-            .contains("stage initial_status: 2 initial statuses given for 3 subgoals"),
-        "{}",
-        status.message()
-    );
+    let mismatch = "stage initial_status: 2 initial statuses given for 3 subgoals";
+    common::assert_status(&status, Code::InvalidArgument, mismatch);
     scene.assert_healthy_after_recovery(Duration::ZERO).await;
 }
 
@@ -179,28 +213,6 @@ async fn more_subgoals_than_the_limit_end_with_internal() {
 }
 
 #[tokio::test]
-async fn a_wrong_number_of_batched_answers_ends_with_internal_quoting_it() {
-    let mut scene = VlmScene::start_with(|c| {
-        c.vlm.vqa_mode = t2reward_vlm::config::VqaMode::Batched;
-    })
-    .await;
-    scene.vlm.script(|s| s.batched_answers = Some(5));
-    let message = scene
-        .open_fails(DEADLINE, Code::Internal, "vlm_answer_unusable")
-        .await;
-    assert!(
-        message.contains("stage initial_status")
-            && message.contains("5 numbered answers for 3 subgoals"),
-        "{message}"
-    );
-    assert!(
-        message.contains("1. No\\n2. No\\n3. Yes\\n4. No\\n5. No"),
-        "{message}"
-    );
-    scene.assert_healthy_after_recovery(Duration::ZERO).await;
-}
-
-#[tokio::test]
 async fn a_slow_recheck_ends_with_deadline_exceeded_within_the_calls_deadline() {
     let mut scene = VlmScene::start().await;
     let id = scene.open(DEADLINE).await.unwrap().episode_id;
@@ -217,18 +229,7 @@ async fn a_slow_recheck_ends_with_deadline_exceeded_within_the_calls_deadline() 
         .recheck(common::with_deadline(request, Duration::from_millis(1500)))
         .await
         .unwrap_err();
-    assert_eq!(
-        status.code(),
-        Code::DeadlineExceeded,
-        "{}",
-        status.message()
-    );
-    assert!(
-        status
-            .message()
-            .contains("stage recheck: the setup deadline ran out"),
-        "{}",
-        status.message()
-    );
+    let ran_out = "stage recheck: the setup deadline ran out";
+    common::assert_status(&status, Code::DeadlineExceeded, ran_out);
     scene.assert_healthy_after_recovery(Duration::ZERO).await;
 }
