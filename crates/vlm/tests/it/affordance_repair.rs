@@ -4,14 +4,13 @@
 use crate::common;
 
 use common::scene;
-use t2reward_fake_vlm::{FakeStage, FakeVlm};
+use t2reward_fake_vlm::FakeStage;
 use t2reward_vlm::error::{ErrorKind, SetupError};
 
 #[tokio::test]
 async fn repair_prompt_fixes_a_broken_program() {
-    let vlm = FakeVlm::start().await;
+    let (vlm, planner) = common::fake_vlm_planner().await;
     vlm.script(|s| s.broken_satisfied = true);
-    let planner = common::openai_planner(&vlm.openai_url());
     let outcome = planner.plan(&scene::request()).await.unwrap();
 
     assert_eq!(vlm.count(FakeStage::Satisfied), 3);
@@ -46,13 +45,8 @@ async fn repair_prompt_fixes_a_broken_program() {
 
 #[tokio::test]
 async fn a_program_that_never_compiles_is_internal() {
-    let vlm = FakeVlm::start().await;
+    let (vlm, planner) = common::fake_vlm_planner_with(|c| c.repair_attempts = 0).await;
     vlm.script(|s| s.broken_satisfied = true);
-    let config = t2reward_vlm::config::VlmConfig {
-        repair_attempts: 0,
-        ..common::openai_config(&vlm.openai_url())
-    };
-    let planner = config.build_planner_with_key(None).unwrap();
     let err = planner.plan(&scene::request()).await.unwrap_err();
     assert_eq!(err.kind(), ErrorKind::Internal);
     assert!(

@@ -7,7 +7,6 @@ use std::time::Duration;
 
 use common::scene;
 use common::tally::Tally;
-use t2reward_fake_vlm::FakeVlm;
 use t2reward_vlm::plan::PlanLimits;
 use t2reward_vlm::planner::{RecheckRequest, SetupPlanner};
 use t2reward_vlm::rules::RulesPlanner;
@@ -18,8 +17,7 @@ async fn queries_setups_and_cache_are_counted() {
     // The test runtime is single-threaded, so the thread-local recorder sees every
     // task of the setup.
     let _guard = metrics::set_default_local_recorder(&tally);
-    let vlm = FakeVlm::start().await;
-    let planner = common::openai_planner(&vlm.openai_url());
+    let (_vlm, planner) = common::fake_vlm_planner().await;
     planner.plan(&scene::request()).await.unwrap();
     planner.plan(&scene::request()).await.unwrap();
 

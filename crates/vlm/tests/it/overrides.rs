@@ -4,7 +4,7 @@
 use crate::common;
 
 use common::scene;
-use t2reward_fake_vlm::{FakeStage, FakeVlm, satisfied_program};
+use t2reward_fake_vlm::{FakeStage, satisfied_program};
 use t2reward_vlm::error::ErrorKind;
 use t2reward_vlm::plan::{PlanOverrides, SubgoalSpec};
 use t2reward_vlm::report::StageSource;
@@ -20,8 +20,7 @@ fn spec() -> SubgoalSpec {
 
 #[tokio::test]
 async fn a_fully_overridden_plan_needs_no_vlm_and_no_image() {
-    let vlm = FakeVlm::start().await;
-    let planner = common::openai_planner(&vlm.openai_url());
+    let (vlm, planner) = common::fake_vlm_planner().await;
     let mut request = scene::request();
     request.image = None;
     request.overrides = PlanOverrides {
@@ -44,8 +43,7 @@ async fn a_fully_overridden_plan_needs_no_vlm_and_no_image() {
 
 #[tokio::test]
 async fn subgoal_overrides_skip_only_their_stage() {
-    let vlm = FakeVlm::start().await;
-    let planner = common::openai_planner(&vlm.openai_url());
+    let (vlm, planner) = common::fake_vlm_planner().await;
     let mut request = scene::request();
     request.overrides.subgoals = vec![spec()];
     request.overrides.objects = vec!["red cube".into(), "red bowl".into()];
@@ -59,8 +57,7 @@ async fn subgoal_overrides_skip_only_their_stage() {
 
 #[tokio::test]
 async fn invalid_overrides_are_invalid_argument() {
-    let vlm = FakeVlm::start().await;
-    let planner = common::openai_planner(&vlm.openai_url());
+    let (vlm, planner) = common::fake_vlm_planner().await;
     let objects = vec!["red cube".to_owned(), "red bowl".to_owned()];
 
     let mut unknown = scene::request();
@@ -70,10 +67,7 @@ async fn invalid_overrides_are_invalid_argument() {
         ..spec()
     }];
     let err = planner.plan(&unknown).await.unwrap_err();
-    assert_eq!(
-        (err.kind(), err.stage()),
-        (ErrorKind::InvalidArgument, Stage::Subgoals)
-    );
+    common::assert_fails_at(&err, ErrorKind::InvalidArgument, Stage::Subgoals);
     assert!(err.to_string().contains("\"blue cube\""), "{err}");
 
     let mut lengths = scene::request();
@@ -81,10 +75,7 @@ async fn invalid_overrides_are_invalid_argument() {
     lengths.overrides.subgoals = vec![spec()];
     lengths.overrides.initial_status = vec![true, false];
     let err = planner.plan(&lengths).await.unwrap_err();
-    assert_eq!(
-        (err.kind(), err.stage()),
-        (ErrorKind::InvalidArgument, Stage::InitialStatus)
-    );
+    common::assert_fails_at(&err, ErrorKind::InvalidArgument, Stage::InitialStatus);
 
     let mut broken = scene::request();
     broken.overrides.objects = objects.clone();
@@ -93,26 +84,17 @@ async fn invalid_overrides_are_invalid_argument() {
     broken.overrides.affordances =
         vec!["def satisfied(boxes):\n    return boxes[\"plate\"]".into()];
     let err = planner.plan(&broken).await.unwrap_err();
-    assert_eq!(
-        (err.kind(), err.stage()),
-        (ErrorKind::InvalidArgument, Stage::Affordances)
-    );
+    common::assert_fails_at(&err, ErrorKind::InvalidArgument, Stage::Affordances);
     assert!(err.to_string().contains("subgoal 0: 2:"), "{err}");
 
     let mut duplicate = scene::request();
     duplicate.overrides.objects = vec!["red cube".into(), "red cube".into()];
     let err = planner.plan(&duplicate).await.unwrap_err();
-    assert_eq!(
-        (err.kind(), err.stage()),
-        (ErrorKind::InvalidArgument, Stage::Objects)
-    );
+    common::assert_fails_at(&err, ErrorKind::InvalidArgument, Stage::Objects);
 
     let mut no_image = scene::request();
     no_image.image = None;
     let err = planner.plan(&no_image).await.unwrap_err();
-    assert_eq!(
-        (err.kind(), err.stage()),
-        (ErrorKind::InvalidArgument, Stage::Objects)
-    );
+    common::assert_fails_at(&err, ErrorKind::InvalidArgument, Stage::Objects);
     assert!(vlm.calls().is_empty());
 }

@@ -6,20 +6,25 @@
 use crate::common;
 
 use common::scene;
-use t2reward_fake_vlm::{FakeStage, FakeVlm};
+use t2reward_fake_vlm::FakeStage;
 use t2reward_vlm::error::{ErrorKind, SetupError};
 use t2reward_vlm::plan::PlanLimits;
+use t2reward_vlm::planner::SetupRequest;
 use t2reward_vlm::stage::Stage;
+
+/// The scene's request, its default limits changed by `adjust`.
+fn limited(adjust: impl FnOnce(&mut PlanLimits)) -> SetupRequest {
+    let mut request = scene::request();
+    adjust(&mut request.limits);
+    request
+}
 
 #[tokio::test]
 async fn too_many_subgoals_fail_before_any_later_query_and_are_not_cached() {
-    let vlm = FakeVlm::start().await;
-    let planner = common::openai_planner(&vlm.openai_url());
-    let mut request = scene::request();
-    request.limits.max_subgoals = 2;
+    let (vlm, planner) = common::fake_vlm_planner().await;
+    let request = limited(|l| l.max_subgoals = 2);
     let err = planner.plan(&request).await.unwrap_err();
-    assert_eq!(err.kind(), ErrorKind::Internal);
-    assert_eq!(err.stage(), Stage::Subgoals);
+    common::assert_fails_at(&err, ErrorKind::Internal, Stage::Subgoals);
     let message = err.to_string();
     assert!(message.contains("3 subgoals, at most 2"), "{message}");
     assert!(
@@ -39,27 +44,19 @@ async fn too_many_subgoals_fail_before_any_later_query_and_are_not_cached() {
 
 #[tokio::test]
 async fn too_many_objects_fail_at_the_objects_stage() {
-    let vlm = FakeVlm::start().await;
-    let planner = common::openai_planner(&vlm.openai_url());
-    let mut request = scene::request();
-    request.limits = PlanLimits {
-        max_objects: 3,
-        ..PlanLimits::default()
-    };
+    let (vlm, planner) = common::fake_vlm_planner().await;
+    let request = limited(|l| l.max_objects = 3);
     let err = planner.plan(&request).await.unwrap_err();
-    assert_eq!(err.stage(), Stage::Objects);
-    assert_eq!(err.kind(), ErrorKind::Internal);
+    common::assert_fails_at(&err, ErrorKind::Internal, Stage::Objects);
     assert!(err.to_string().contains("6 objects, at most 3"), "{err}");
     assert_eq!(vlm.count(FakeStage::Subgoals), 0);
 }
 
 #[tokio::test]
 async fn an_over_long_program_is_sent_back_for_repair() {
-    let vlm = FakeVlm::start().await;
-    let planner = common::openai_planner(&vlm.openai_url());
-    let mut request = scene::request();
+    let (vlm, planner) = common::fake_vlm_planner().await;
     // Room for `satisfied` (about 100 bytes), not for both functions.
-    request.limits.max_affordance_bytes = 150;
+    let request = limited(|l| l.max_affordance_bytes = 150);
     let err = planner.plan(&request).await.unwrap_err();
     let SetupError::AffordanceRejected {
         function, message, ..

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use common::scene;
 use t2reward_affordance::ImageSize;
-use t2reward_fake_vlm::{FakeStage, FakeVlm};
+use t2reward_fake_vlm::FakeStage;
 use t2reward_vlm::planner::RecheckRequest;
 use t2reward_vlm::planner::SetupPlanner;
 use t2reward_vlm::report::StageSource;
@@ -28,8 +28,7 @@ fn recheck_request(plan: t2reward_vlm::plan::Plan) -> RecheckRequest {
 
 #[tokio::test]
 async fn nothing_missed_keeps_the_plan() {
-    let vlm = FakeVlm::start().await;
-    let planner = common::openai_planner(&vlm.openai_url());
+    let (vlm, planner) = common::fake_vlm_planner().await;
     let plan = planner.plan(&scene::request()).await.unwrap().plan;
     let before = vlm.calls().len();
     let outcome = planner
@@ -56,8 +55,7 @@ async fn nothing_missed_keeps_the_plan() {
 
 #[tokio::test]
 async fn a_missed_object_regenerates_the_plan_and_keeps_unchanged_subgoals() {
-    let vlm = FakeVlm::start().await;
-    let planner = common::openai_planner(&vlm.openai_url());
+    let (vlm, planner) = common::fake_vlm_planner().await;
     let plan = planner.plan(&scene::request()).await.unwrap().plan;
 
     vlm.script(|s| {
@@ -86,14 +84,8 @@ async fn a_missed_object_regenerates_the_plan_and_keeps_unchanged_subgoals() {
     assert!(!new.initially_satisfied);
     // One SoM query, one subgoal query, then status and programs for the new subgoal only.
     assert_eq!(vlm.calls().len(), before + 5);
-    let stages: Vec<(Stage, u32, StageSource)> = outcome
-        .report
-        .stages
-        .iter()
-        .map(|s| (s.stage, s.queries, s.source))
-        .collect();
     assert_eq!(
-        stages,
+        common::stages(&outcome.report),
         [
             (Stage::Recheck, 1, StageSource::Vlm),
             (Stage::Subgoals, 1, StageSource::Vlm),

@@ -6,18 +6,17 @@ use crate::common;
 use std::time::Duration;
 
 use common::scene;
-use t2reward_fake_vlm::{FakeStage, FakeVlm, Fault};
+use t2reward_fake_vlm::{FakeStage, Fault};
 use t2reward_vlm::error::{ErrorKind, SetupError, VlmError};
 use t2reward_vlm::stage::Stage;
 
 #[tokio::test]
 async fn retries_on_429_then_succeeds() {
-    let vlm = FakeVlm::start().await;
+    let (vlm, planner) = common::fake_vlm_planner().await;
     vlm.script(|s| {
         s.faults.extend([Fault::Status(429); 2]);
         s.retry_after = Some(0);
     });
-    let planner = common::openai_planner(&vlm.openai_url());
     let outcome = planner.plan(&scene::request()).await.unwrap();
     assert_eq!(outcome.plan.subgoals.len(), 3);
     // The first call (the caption) was answered on its third attempt.
@@ -27,12 +26,8 @@ async fn retries_on_429_then_succeeds() {
 
 #[tokio::test]
 async fn retries_on_500_run_out_as_unavailable() {
-    let vlm = FakeVlm::start().await;
-    vlm.script(|s| s.faults.extend([Fault::Status(500); 10]));
-    let planner = common::openai_planner(&vlm.openai_url());
-    let err = planner.plan(&scene::request()).await.unwrap_err();
-    assert_eq!(err.kind(), ErrorKind::Unavailable);
-    assert_eq!(err.stage(), Stage::Objects);
+    let (vlm, err) = common::failed_setup(|s| s.faults.extend([Fault::Status(500); 10])).await;
+    common::assert_fails_at(&err, ErrorKind::Unavailable, Stage::Objects);
     assert!(
         err.to_string().contains("HTTP 500 after 4 attempt(s)"),
         "{err}"
@@ -42,12 +37,8 @@ async fn retries_on_500_run_out_as_unavailable() {
 
 #[tokio::test]
 async fn garbage_after_retries_is_internal_with_a_quote() {
-    let vlm = FakeVlm::start().await;
-    vlm.script(|s| s.garbage.push(FakeStage::Subgoals));
-    let planner = common::openai_planner(&vlm.openai_url());
-    let err = planner.plan(&scene::request()).await.unwrap_err();
-    assert_eq!(err.kind(), ErrorKind::Internal);
-    assert_eq!(err.stage(), Stage::Subgoals);
+    let (vlm, err) = common::failed_setup(|s| s.garbage.push(FakeStage::Subgoals)).await;
+    common::assert_fails_at(&err, ErrorKind::Internal, Stage::Subgoals);
     let SetupError::Unparseable {
         attempts, quote, ..
     } = &err
@@ -76,36 +67,31 @@ async fn unreachable_server_is_unavailable() {
     drop(listener);
     let planner = common::openai_planner(&url);
     let err = planner.plan(&scene::request()).await.unwrap_err();
-    assert_eq!(err.kind(), ErrorKind::Unavailable);
-    assert_eq!(err.stage(), Stage::Objects);
+    common::assert_fails_at(&err, ErrorKind::Unavailable, Stage::Objects);
 }
 
 #[tokio::test]
 async fn the_deadline_bounds_the_setup_and_names_the_stage() {
-    let vlm = FakeVlm::start().await;
+    let (vlm, planner) = common::fake_vlm_planner().await;
     vlm.script(|s| {
         s.delay.insert(FakeStage::Subgoals, Duration::from_secs(5));
     });
-    let planner = common::openai_planner(&vlm.openai_url());
     let mut request = scene::request();
     request.deadline = tokio::time::Instant::now() + Duration::from_millis(400);
     let err = planner.plan(&request).await.unwrap_err();
-    assert_eq!(err.kind(), ErrorKind::DeadlineExceeded);
-    assert_eq!(err.stage(), Stage::Subgoals);
+    common::assert_fails_at(&err, ErrorKind::DeadlineExceeded, Stage::Subgoals);
 }
 
 #[tokio::test]
 async fn a_slow_answer_hits_the_request_timeout() {
-    let vlm = FakeVlm::start().await;
+    let (vlm, planner) = common::fake_vlm_planner_with(|c| {
+        c.timeout = Duration::from_millis(100);
+        c.retries = 1;
+    })
+    .await;
     vlm.script(|s| {
         s.delay.insert(FakeStage::Caption, Duration::from_secs(5));
     });
-    let config = t2reward_vlm::config::VlmConfig {
-        timeout: Duration::from_millis(100),
-        retries: 1,
-        ..common::openai_config(&vlm.openai_url())
-    };
-    let planner = config.build_planner_with_key(None).unwrap();
     let err = planner.plan(&scene::request()).await.unwrap_err();
     assert_eq!(err.kind(), ErrorKind::DeadlineExceeded);
     assert!(
@@ -123,9 +109,8 @@ async fn a_slow_answer_hits_the_request_timeout() {
 
 #[tokio::test]
 async fn a_connection_dropped_mid_answer_is_retried() {
-    let vlm = FakeVlm::start().await;
+    let (vlm, planner) = common::fake_vlm_planner().await;
     vlm.script(|s| s.faults.push_back(Fault::CutShort));
-    let planner = common::openai_planner(&vlm.openai_url());
     let outcome = planner.plan(&scene::request()).await.unwrap();
     assert_eq!(outcome.plan.subgoals.len(), 3);
     assert_eq!(
@@ -137,12 +122,8 @@ async fn a_connection_dropped_mid_answer_is_retried() {
 
 #[tokio::test]
 async fn connections_that_keep_dropping_are_unavailable() {
-    let vlm = FakeVlm::start().await;
-    vlm.script(|s| s.outage = Some(Fault::CutShort));
-    let planner = common::openai_planner(&vlm.openai_url());
-    let err = planner.plan(&scene::request()).await.unwrap_err();
-    assert_eq!(err.kind(), ErrorKind::Unavailable, "{err}");
-    assert_eq!(err.stage(), Stage::Objects);
+    let (_vlm, err) = common::failed_setup(|s| s.outage = Some(Fault::CutShort)).await;
+    common::assert_fails_at(&err, ErrorKind::Unavailable, Stage::Objects);
     assert!(
         matches!(
             err,
@@ -157,10 +138,7 @@ async fn connections_that_keep_dropping_are_unavailable() {
 
 #[tokio::test]
 async fn a_body_that_is_not_json_is_internal_with_a_quote() {
-    let vlm = FakeVlm::start().await;
-    vlm.script(|s| s.outage = Some(Fault::NotJson));
-    let planner = common::openai_planner(&vlm.openai_url());
-    let err = planner.plan(&scene::request()).await.unwrap_err();
+    let (vlm, err) = common::failed_setup(|s| s.outage = Some(Fault::NotJson)).await;
     assert_eq!(err.kind(), ErrorKind::Internal);
     assert!(err.to_string().contains("502 Bad Gateway"), "{err}");
     assert_eq!(vlm.requests(), 1, "a malformed answer is not retried");
@@ -168,17 +146,12 @@ async fn a_body_that_is_not_json_is_internal_with_a_quote() {
 
 #[tokio::test]
 async fn a_batched_status_with_the_wrong_count_is_internal_with_a_quote() {
-    let vlm = FakeVlm::start().await;
+    let (vlm, planner) =
+        common::fake_vlm_planner_with(|c| c.vqa_mode = t2reward_vlm::config::VqaMode::Batched)
+            .await;
     vlm.script(|s| s.batched_answers = Some(2));
-    let planner = t2reward_vlm::config::VlmConfig {
-        vqa_mode: t2reward_vlm::config::VqaMode::Batched,
-        ..common::openai_config(&vlm.openai_url())
-    }
-    .build_planner_with_key(None)
-    .unwrap();
     let err = planner.plan(&scene::request()).await.unwrap_err();
-    assert_eq!(err.kind(), ErrorKind::Internal);
-    assert_eq!(err.stage(), Stage::InitialStatus);
+    common::assert_fails_at(&err, ErrorKind::Internal, Stage::InitialStatus);
     let message = err.to_string();
     assert!(
         message.contains("2 numbered answers for 3 subgoals"),
@@ -190,15 +163,12 @@ async fn a_batched_status_with_the_wrong_count_is_internal_with_a_quote() {
 
 #[tokio::test]
 async fn a_failing_stage_ends_the_one_beside_it() {
-    let vlm = FakeVlm::start().await;
-    vlm.script(|s| {
+    let (vlm, err) = common::failed_setup(|s| {
         s.garbage.push(FakeStage::Status);
         s.delay.insert(FakeStage::Satisfied, Duration::from_secs(5));
-    });
-    let planner = common::openai_planner(&vlm.openai_url());
-    let err = planner.plan(&scene::request()).await.unwrap_err();
-    assert_eq!(err.stage(), Stage::InitialStatus, "{err}");
-    assert_eq!(err.kind(), ErrorKind::Internal);
+    })
+    .await;
+    common::assert_fails_at(&err, ErrorKind::Internal, Stage::InitialStatus);
     // The affordance stage was still waiting 5 s for its first answers; dropped with
     // the failed setup, it never asked for the second function.
     assert_eq!(vlm.count(FakeStage::Unsatisfied), 0);

@@ -178,12 +178,7 @@ async fn stack_tower() {
         cube("green", 400.0, 300.0),
     ];
     let plan = plan_with(task, stacked).await;
-    let h0: Vec<bool> = plan
-        .subgoals
-        .iter()
-        .map(|s| s.initially_satisfied)
-        .collect();
-    assert_eq!(h0, [true, false, false]);
+    assert_eq!(common::h0(&plan), [true, false, false]);
 }
 
 #[tokio::test]
@@ -220,12 +215,7 @@ async fn make_line() {
         cube("red", 240.0, 322.0),
     ];
     let plan = plan_with(task, half_done).await;
-    let h0: Vec<bool> = plan
-        .subgoals
-        .iter()
-        .map(|s| s.initially_satisfied)
-        .collect();
-    assert_eq!(h0, [true, false]);
+    assert_eq!(common::h0(&plan), [true, false]);
 }
 
 #[tokio::test]

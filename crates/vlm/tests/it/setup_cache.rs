@@ -4,14 +4,13 @@
 use crate::common;
 
 use common::scene;
-use t2reward_fake_vlm::{FakeStage, FakeVlm};
+use t2reward_fake_vlm::FakeStage;
 use t2reward_vlm::report::StageSource;
 use t2reward_vlm::stage::Stage;
 
 #[tokio::test]
 async fn cache_hit_skips_subgoal_and_affordance_stages() {
-    let vlm = FakeVlm::start().await;
-    let planner = common::openai_planner(&vlm.openai_url());
+    let (vlm, planner) = common::fake_vlm_planner().await;
     let first = planner.plan(&scene::request()).await.unwrap();
     assert!(!first.report.cache_hit);
     assert_eq!(vlm.calls().len(), 12);
@@ -25,19 +24,13 @@ async fn cache_hit_skips_subgoal_and_affordance_stages() {
     assert_eq!(vlm.count(FakeStage::Satisfied), 3);
     assert_eq!(vlm.count(FakeStage::Unsatisfied), 3);
     assert_eq!(vlm.count(FakeStage::Status), 6);
-    let sources: Vec<(Stage, StageSource, u32)> = second
-        .report
-        .stages
-        .iter()
-        .map(|s| (s.stage, s.source, s.queries))
-        .collect();
     assert_eq!(
-        sources,
+        common::stages(&second.report),
         [
-            (Stage::Objects, StageSource::Vlm, 2),
-            (Stage::Subgoals, StageSource::Cache, 0),
-            (Stage::InitialStatus, StageSource::Vlm, 3),
-            (Stage::Affordances, StageSource::Cache, 0),
+            (Stage::Objects, 2, StageSource::Vlm),
+            (Stage::Subgoals, 0, StageSource::Cache),
+            (Stage::InitialStatus, 3, StageSource::Vlm),
+            (Stage::Affordances, 0, StageSource::Cache),
         ]
     );
     assert_eq!(second.report.queries, 5);

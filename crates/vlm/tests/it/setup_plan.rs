@@ -4,14 +4,14 @@
 use crate::common;
 
 use common::scene;
-use t2reward_fake_vlm::{FakeStage, FakeVlm, MODEL};
+use t2reward_fake_vlm::{FakeStage, MODEL};
+use t2reward_vlm::error::ErrorKind;
 use t2reward_vlm::report::StageSource;
 use t2reward_vlm::stage::Stage;
 
 #[tokio::test]
 async fn full_setup_yields_the_expected_plan() {
-    let vlm = FakeVlm::start().await;
-    let planner = common::openai_planner(&vlm.openai_url());
+    let (vlm, planner) = common::fake_vlm_planner().await;
     let outcome = planner.plan(&scene::request()).await.unwrap();
     assert!(vlm.violations().is_empty(), "{:?}", vlm.violations());
 
@@ -47,12 +47,7 @@ async fn full_setup_yields_the_expected_plan() {
             ("blue cube", vec!["gray tray"]),
         ]
     );
-    let h0: Vec<bool> = plan
-        .subgoals
-        .iter()
-        .map(|s| s.initially_satisfied)
-        .collect();
-    assert_eq!(h0, [false, false, true]);
+    assert_eq!(common::h0(plan), [false, false, true]);
     for subgoal in &plan.subgoals {
         let reference = &subgoal.references[0];
         assert!(subgoal.affordance.starts_with("def satisfied(boxes):"));
@@ -102,13 +97,8 @@ async fn full_setup_yields_the_expected_plan() {
     assert_eq!(report.model, MODEL);
     assert_eq!(report.queries, 12);
     assert!(!report.cache_hit);
-    let stages: Vec<(Stage, u32, StageSource)> = report
-        .stages
-        .iter()
-        .map(|s| (s.stage, s.queries, s.source))
-        .collect();
     assert_eq!(
-        stages,
+        common::stages(report),
         [
             (Stage::Objects, 2, StageSource::Vlm),
             (Stage::Subgoals, 1, StageSource::Vlm),
@@ -121,34 +111,24 @@ async fn full_setup_yields_the_expected_plan() {
 
 #[tokio::test]
 async fn batched_status_asks_once() {
-    let vlm = FakeVlm::start().await;
-    let config = t2reward_vlm::config::VlmConfig {
-        vqa_mode: t2reward_vlm::config::VqaMode::Batched,
-        ..common::openai_config(&vlm.openai_url())
-    };
-    let planner = config.build_planner_with_key(None).unwrap();
+    let (vlm, planner) =
+        common::fake_vlm_planner_with(|c| c.vqa_mode = t2reward_vlm::config::VqaMode::Batched)
+            .await;
     let outcome = planner.plan(&scene::request()).await.unwrap();
-    let h0: Vec<bool> = outcome
-        .plan
-        .subgoals
-        .iter()
-        .map(|s| s.initially_satisfied)
-        .collect();
-    assert_eq!(h0, [false, false, true]);
+    assert_eq!(common::h0(&outcome.plan), [false, false, true]);
     assert_eq!(vlm.count(FakeStage::BatchedStatus), 1);
     assert_eq!(vlm.count(FakeStage::Status), 0);
 }
 
 #[tokio::test]
 async fn fuzzy_subgoal_objects_are_warned_and_unknown_ones_fail_clearly() {
-    let vlm = FakeVlm::start().await;
+    let (vlm, planner) = common::fake_vlm_planner().await;
     vlm.script(|s| {
         s.subgoals = vec![
             "The red cub is inside the red bowl.".into(),
             "The green cube is inside the green bowl.".into(),
         ];
     });
-    let planner = common::openai_planner(&vlm.openai_url());
     let outcome = planner.plan(&scene::request()).await.unwrap();
     assert_eq!(outcome.plan.subgoals[0].target, "red cube");
     assert!(
@@ -161,12 +141,9 @@ async fn fuzzy_subgoal_objects_are_warned_and_unknown_ones_fail_clearly() {
         outcome.report.warnings
     );
 
-    let vlm = FakeVlm::start().await;
-    vlm.script(|s| s.subgoals = vec!["The apple is on the plate.".into()]);
-    let planner = common::openai_planner(&vlm.openai_url());
-    let err = planner.plan(&scene::request()).await.unwrap_err();
-    assert_eq!(err.kind(), t2reward_vlm::error::ErrorKind::Internal);
-    assert_eq!(err.stage(), Stage::Subgoals);
+    let (_vlm, err) =
+        common::failed_setup(|s| s.subgoals = vec!["The apple is on the plate.".into()]).await;
+    common::assert_fails_at(&err, ErrorKind::Internal, Stage::Subgoals);
     let message = err.to_string();
     assert!(
         message.contains("\"red cube\", \"green cube\""),

@@ -6,17 +6,16 @@ use crate::common;
 use std::time::Duration;
 
 use common::scene;
-use t2reward_fake_vlm::{FakeStage, FakeVlm};
+use t2reward_fake_vlm::FakeStage;
 use t2reward_vlm::plan::{PlanOverrides, SubgoalSpec};
 
 #[tokio::test]
 async fn four_status_queries_overlap() {
-    let vlm = FakeVlm::start().await;
+    let (vlm, planner) = common::fake_vlm_planner().await;
     vlm.script(|s| {
         s.delay
             .insert(FakeStage::Status, Duration::from_millis(200));
     });
-    let planner = common::openai_planner(&vlm.openai_url());
     let mut request = scene::request();
     let subgoal = |cube: &str, reference: &str| SubgoalSpec {
         text: format!("The {cube} is inside the {reference}."),
@@ -57,18 +56,12 @@ async fn four_status_queries_overlap() {
         4,
         "the four VQA queries did not overlap"
     );
-    let h0: Vec<bool> = outcome
-        .plan
-        .subgoals
-        .iter()
-        .map(|s| s.initially_satisfied)
-        .collect();
-    assert_eq!(h0, [false, false, true, true]);
+    assert_eq!(common::h0(&outcome.plan), [false, false, true, true]);
 }
 
 #[tokio::test]
 async fn the_concurrency_limit_holds() {
-    let vlm = FakeVlm::start().await;
+    let (vlm, planner) = common::fake_vlm_planner_with(|c| c.concurrency = 2).await;
     vlm.script(|s| {
         s.delay
             .insert(FakeStage::Status, Duration::from_millis(100));
@@ -77,11 +70,6 @@ async fn the_concurrency_limit_holds() {
         s.delay
             .insert(FakeStage::Unsatisfied, Duration::from_millis(100));
     });
-    let config = t2reward_vlm::config::VlmConfig {
-        concurrency: 2,
-        ..common::openai_config(&vlm.openai_url())
-    };
-    let planner = config.build_planner_with_key(None).unwrap();
     planner.plan(&scene::request()).await.unwrap();
     // Three status and three program chains could run at once; the limit is two.
     assert_eq!(vlm.peak_concurrency(), 2);

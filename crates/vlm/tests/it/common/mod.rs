@@ -9,8 +9,13 @@ pub mod tally;
 use std::sync::Arc;
 use std::time::Duration;
 
+use t2reward_fake_vlm::{FakeVlm, Script};
 use t2reward_vlm::config::{BackendKind, VlmConfig};
+use t2reward_vlm::error::{ErrorKind, SetupError};
+use t2reward_vlm::plan::Plan;
 use t2reward_vlm::planner::SetupPlanner;
+use t2reward_vlm::report::{SetupReport, StageSource};
+use t2reward_vlm::stage::Stage;
 
 /// Config for the `openai` backend at `url`, with fast retries.
 pub fn openai_config(url: &str) -> VlmConfig {
@@ -28,5 +33,60 @@ pub fn openai_config(url: &str) -> VlmConfig {
 
 /// A planner over the fake server.
 pub fn openai_planner(url: &str) -> Arc<dyn SetupPlanner> {
-    openai_config(url).build_planner_with_key(None).unwrap()
+    openai_planner_with(url, |_| {})
+}
+
+/// A planner over the fake server, its [`openai_config`] changed by `adjust`.
+pub fn openai_planner_with(
+    url: &str,
+    adjust: impl FnOnce(&mut VlmConfig),
+) -> Arc<dyn SetupPlanner> {
+    let mut config = openai_config(url);
+    adjust(&mut config);
+    config.build_planner_with_key(None).unwrap()
+}
+
+/// A fake VLM server and a planner over it.
+pub async fn fake_vlm_planner() -> (FakeVlm, Arc<dyn SetupPlanner>) {
+    fake_vlm_planner_with(|_| {}).await
+}
+
+/// A fake VLM server and a planner over it, its [`openai_config`] changed by `adjust`.
+pub async fn fake_vlm_planner_with(
+    adjust: impl FnOnce(&mut VlmConfig),
+) -> (FakeVlm, Arc<dyn SetupPlanner>) {
+    let vlm = FakeVlm::start().await;
+    let planner = openai_planner_with(&vlm.openai_url(), adjust);
+    (vlm, planner)
+}
+
+/// A setup of the scene over a fake VLM scripted by `script`, which must fail: the
+/// fake (to count what it was asked) and the error.
+pub async fn failed_setup(script: impl FnOnce(&mut Script)) -> (FakeVlm, SetupError) {
+    let (vlm, planner) = fake_vlm_planner().await;
+    vlm.script(script);
+    let err = planner.plan(&scene::request()).await.unwrap_err();
+    (vlm, err)
+}
+
+/// Per stage of `report`: the stage, its queries and where its result came from.
+pub fn stages(report: &SetupReport) -> Vec<(Stage, u32, StageSource)> {
+    report
+        .stages
+        .iter()
+        .map(|s| (s.stage, s.queries, s.source))
+        .collect()
+}
+
+/// Asserts that a setup failed with an error of `kind` naming `stage`.
+pub fn assert_fails_at(err: &SetupError, kind: ErrorKind, stage: Stage) {
+    assert_eq!((err.kind(), err.stage()), (kind, stage), "{err}");
+}
+
+/// The initial status (h0) of each subgoal of `plan`.
+pub fn h0(plan: &Plan) -> Vec<bool> {
+    plan.subgoals
+        .iter()
+        .map(|s| s.initially_satisfied)
+        .collect()
 }
