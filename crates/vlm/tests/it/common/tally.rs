@@ -30,8 +30,9 @@ impl Tally {
 
 struct Handle(Tally, String);
 
-impl CounterFn for Handle {
-    fn increment(&self, value: u64) {
+impl Handle {
+    /// Adds `value` to the count of this handle's metric.
+    fn add(&self, value: u64) {
         *self
             .0
             .counts
@@ -40,6 +41,12 @@ impl CounterFn for Handle {
             .entry(self.1.clone())
             .or_default() += value;
     }
+}
+
+impl CounterFn for Handle {
+    fn increment(&self, value: u64) {
+        self.add(value);
+    }
     fn absolute(&self, value: u64) {
         self.0.counts.lock().unwrap().insert(self.1.clone(), value);
     }
@@ -47,13 +54,7 @@ impl CounterFn for Handle {
 
 impl HistogramFn for Handle {
     fn record(&self, _value: f64) {
-        *self
-            .0
-            .counts
-            .lock()
-            .unwrap()
-            .entry(self.1.clone())
-            .or_default() += 1;
+        self.add(1);
     }
 }
 
