@@ -9,6 +9,7 @@ use common::scene;
 use t2reward_fake_vlm::FakeVlm;
 use t2reward_vlm::config::{BackendKind, VlmConfig};
 use t2reward_vlm::error::ErrorKind;
+use t2reward_vlm::planner::SetupOutcome;
 use t2reward_vlm::stage::Stage;
 
 fn cassette_path(name: &str) -> PathBuf {
@@ -19,32 +20,39 @@ fn cassette_path(name: &str) -> PathBuf {
     path
 }
 
+/// Records the scene's setup over a fake VLM into a new cassette `name`: its path,
+/// the fake and the setup's outcome.
+async fn record(name: &str) -> (PathBuf, FakeVlm, SetupOutcome) {
+    let path = cassette_path(name);
+    let vlm = FakeVlm::start().await;
+    let recorded = common::openai_planner_with(&vlm.openai_url(), |c| {
+        c.cassette = Some(path.clone());
+        c.record = true;
+    })
+    .plan(&scene::request())
+    .await
+    .unwrap();
+    (path, vlm, recorded)
+}
+
+/// The config that replays the cassette at `path`.
+fn replay(path: PathBuf) -> VlmConfig {
+    VlmConfig {
+        backend: BackendKind::Replay,
+        cassette: Some(path),
+        ..VlmConfig::default()
+    }
+}
+
 #[tokio::test]
 async fn record_then_replay_gives_the_same_plan_without_http() {
-    let path = cassette_path("record-replay.jsonl");
-    let vlm = FakeVlm::start().await;
-    let record = VlmConfig {
-        cassette: Some(path.clone()),
-        record: true,
-        ..common::openai_config(&vlm.openai_url())
-    };
-    let recorded = record
-        .build_planner_with_key(None)
-        .unwrap()
-        .plan(&scene::request())
-        .await
-        .unwrap();
+    let (path, vlm, recorded) = record("record-replay.jsonl").await;
     assert_eq!(recorded.report.backend, "record");
     let lines = std::fs::read_to_string(&path).unwrap().lines().count();
     assert_eq!(lines, 12);
     let http_calls = vlm.calls().len();
 
-    let replay = VlmConfig {
-        backend: BackendKind::Replay,
-        cassette: Some(path.clone()),
-        ..VlmConfig::default()
-    };
-    let planner = replay.build_planner_with_key(None).unwrap();
+    let planner = replay(path).build_planner_with_key(None).unwrap();
     assert_eq!(
         planner.model(),
         t2reward_fake_vlm::MODEL,
@@ -59,45 +67,22 @@ async fn record_then_replay_gives_the_same_plan_without_http() {
 
 #[tokio::test]
 async fn replay_miss_names_the_stage_and_fingerprint() {
-    let path = cassette_path("miss.jsonl");
-    let vlm = FakeVlm::start().await;
-    let record = VlmConfig {
-        cassette: Some(path.clone()),
-        record: true,
-        ..common::openai_config(&vlm.openai_url())
-    };
-    record
-        .build_planner_with_key(None)
-        .unwrap()
-        .plan(&scene::request())
-        .await
-        .unwrap();
-
-    let replay = VlmConfig {
-        backend: BackendKind::Replay,
-        cassette: Some(path.clone()),
-        ..VlmConfig::default()
-    };
-    let planner = replay.build_planner_with_key(None).unwrap();
+    let (path, _vlm, _) = record("miss.jsonl").await;
+    let planner = replay(path).build_planner_with_key(None).unwrap();
     let mut request = scene::request();
     request.task = "Stack the blocks in the order red, green, blue".into();
     let err = planner.plan(&request).await.unwrap_err();
-    assert_eq!(err.kind(), ErrorKind::FailedPrecondition);
     // The caption prompt does not mention the task, so the first miss is the list.
-    assert_eq!(err.stage(), Stage::Objects);
+    common::assert_fails_at(&err, ErrorKind::FailedPrecondition, Stage::Objects);
     let message = err.to_string();
-    assert!(message.contains("stage objects"), "{message}");
-    assert!(message.contains("fingerprint "), "{message}");
-    assert!(message.contains("miss.jsonl"), "{message}");
+    for part in ["stage objects", "fingerprint ", "miss.jsonl"] {
+        assert!(message.contains(part), "{part:?} not in {message}");
+    }
 }
 
 #[test]
 fn replay_of_a_missing_file_is_a_config_error() {
-    let replay = VlmConfig {
-        backend: BackendKind::Replay,
-        cassette: Some(PathBuf::from("/nonexistent/cassette.jsonl")),
-        ..VlmConfig::default()
-    };
+    let replay = replay(PathBuf::from("/nonexistent/cassette.jsonl"));
     let err = replay.build_planner_with_key(None).unwrap_err();
     assert!(
         err.to_string().contains("/nonexistent/cassette.jsonl"),
