@@ -11,40 +11,42 @@ use common::scene;
 use common::tally::Tally;
 use t2reward_fake_vlm::{FakeVlm, Fault};
 use t2reward_vlm::circuit_breaker::BreakerConfig;
-use t2reward_vlm::config::VlmConfig;
 use t2reward_vlm::error::{ErrorKind, SetupError, VlmError};
-use t2reward_vlm::planner::{SetupPlanner, SetupRequest};
+use t2reward_vlm::planner::SetupPlanner;
 use t2reward_vlm::stage::Stage;
 
 /// Long enough that the steps between opening the breaker and checking it is open
 /// finish within it, even on a loaded machine.
 const COOL_DOWN: Duration = Duration::from_secs(1);
 
-/// Two failed requests (each after one retry) open the breaker for a second.
-fn planner(vlm: &FakeVlm) -> Arc<dyn SetupPlanner> {
-    VlmConfig {
-        retries: 1,
-        breaker: BreakerConfig {
+/// A fake VLM and a planner over it, whose breaker two failed requests (each after
+/// one retry) open for [`COOL_DOWN`].
+async fn fake_vlm_and_breaker() -> (FakeVlm, Arc<dyn SetupPlanner>) {
+    common::fake_vlm_planner_with(|c| {
+        c.retries = 1;
+        c.breaker = BreakerConfig {
             failures: 2,
             window: Duration::from_secs(60),
             cool_down: COOL_DOWN,
-        },
-        ..common::openai_config(&vlm.openai_url())
-    }
-    .build_planner_with_key(None)
-    .unwrap()
+        };
+    })
+    .await
 }
 
-async fn open_the_breaker(vlm: &FakeVlm, planner: &dyn SetupPlanner, request: &SetupRequest) {
+/// [`fake_vlm_and_breaker`], the breaker opened by two setups in an outage (which
+/// goes on).
+async fn opened_breaker() -> (FakeVlm, Arc<dyn SetupPlanner>) {
+    let (vlm, planner) = fake_vlm_and_breaker().await;
     vlm.script(|s| s.outage = Some(Fault::Status(500)));
     for _ in 0..2 {
-        let err = planner.plan(request).await.unwrap_err();
+        let err = planner.plan(&scene::request()).await.unwrap_err();
         assert!(
             err.to_string().contains("HTTP 500 after 2 attempt(s)"),
             "{err}"
         );
     }
     assert_eq!(vlm.requests(), 4, "two requests of two attempts each");
+    (vlm, planner)
 }
 
 fn is_circuit_open(err: &SetupError) -> bool {
@@ -59,10 +61,8 @@ fn is_circuit_open(err: &SetupError) -> bool {
 
 #[tokio::test]
 async fn an_open_breaker_fails_fast_without_sending() {
-    let vlm = FakeVlm::start().await;
-    let planner = planner(&vlm);
+    let (vlm, planner) = opened_breaker().await;
     let request = scene::request();
-    open_the_breaker(&vlm, planner.as_ref(), &request).await;
 
     let setups = (0..20).map(|_| planner.plan(&request));
     for result in futures::future::join_all(setups).await {
@@ -81,10 +81,8 @@ async fn an_open_breaker_fails_fast_without_sending() {
 
 #[tokio::test]
 async fn after_the_cool_down_a_good_answer_closes_it() {
-    let vlm = FakeVlm::start().await;
-    let planner = planner(&vlm);
+    let (vlm, planner) = opened_breaker().await;
     let request = scene::request();
-    open_the_breaker(&vlm, planner.as_ref(), &request).await;
     vlm.script(|s| s.outage = None);
     assert!(is_circuit_open(&planner.plan(&request).await.unwrap_err()));
 
@@ -97,10 +95,8 @@ async fn after_the_cool_down_a_good_answer_closes_it() {
 
 #[tokio::test]
 async fn a_failed_trial_keeps_it_open_for_another_cool_down() {
-    let vlm = FakeVlm::start().await;
-    let planner = planner(&vlm);
+    let (vlm, planner) = opened_breaker().await;
     let request = scene::request();
-    open_the_breaker(&vlm, planner.as_ref(), &request).await;
 
     tokio::time::sleep(COOL_DOWN + Duration::from_millis(50)).await;
     let trial = planner.plan(&request).await.unwrap_err();
@@ -116,8 +112,7 @@ async fn a_failed_trial_keeps_it_open_for_another_cool_down() {
 
 #[tokio::test]
 async fn unreadable_answers_do_not_open_it() {
-    let vlm = FakeVlm::start().await;
-    let planner = planner(&vlm);
+    let (vlm, planner) = fake_vlm_and_breaker().await;
     vlm.script(|s| s.outage = Some(Fault::NotJson));
     let request = scene::request();
     for _ in 0..4 {
@@ -130,17 +125,11 @@ async fn unreadable_answers_do_not_open_it() {
 
 #[tokio::test]
 async fn zero_failures_turns_it_off() {
-    let vlm = FakeVlm::start().await;
-    let planner = VlmConfig {
-        retries: 0,
-        breaker: BreakerConfig {
-            failures: 0,
-            ..BreakerConfig::default()
-        },
-        ..common::openai_config(&vlm.openai_url())
-    }
-    .build_planner_with_key(None)
-    .unwrap();
+    let (vlm, planner) = common::fake_vlm_planner_with(|c| {
+        c.retries = 0;
+        c.breaker.failures = 0;
+    })
+    .await;
     vlm.script(|s| s.outage = Some(Fault::Status(503)));
     let request = scene::request();
     for _ in 0..8 {
@@ -155,10 +144,8 @@ async fn opens_and_states_are_recorded_per_backend() {
     let tally = Tally::default();
     // The test runtime is single-threaded: the thread-local recorder sees every task.
     let _guard = metrics::set_default_local_recorder(&tally);
-    let vlm = FakeVlm::start().await;
-    let planner = planner(&vlm);
+    let (vlm, planner) = opened_breaker().await;
     let request = scene::request();
-    open_the_breaker(&vlm, planner.as_ref(), &request).await;
     planner.plan(&request).await.unwrap_err();
     vlm.script(|s| s.outage = None);
     tokio::time::sleep(COOL_DOWN + Duration::from_millis(50)).await;
