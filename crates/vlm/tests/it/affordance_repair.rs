@@ -45,9 +45,8 @@ async fn repair_prompt_fixes_a_broken_program() {
 
 #[tokio::test]
 async fn a_program_that_never_compiles_is_internal() {
-    let (vlm, planner) = common::fake_vlm_planner_with(|c| c.repair_attempts = 0).await;
-    vlm.script(|s| s.broken_satisfied = true);
-    let err = planner.plan(&scene::request()).await.unwrap_err();
+    let (_vlm, err) =
+        common::failed_setup_with(|c| c.repair_attempts = 0, |s| s.broken_satisfied = true).await;
     assert_eq!(err.kind(), ErrorKind::Internal);
     assert!(
         matches!(

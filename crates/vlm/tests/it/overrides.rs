@@ -32,11 +32,9 @@ async fn a_fully_overridden_plan_needs_no_vlm_and_no_image() {
     let outcome = planner.plan(&request).await.unwrap();
     assert!(vlm.calls().is_empty());
     assert!(
-        outcome
-            .report
-            .stages
-            .iter()
-            .all(|s| s.source == StageSource::Override)
+        common::all_from(&outcome.report, StageSource::Override),
+        "{:?}",
+        outcome.report.stages
     );
     assert!(outcome.plan.subgoals[0].initially_satisfied);
 }

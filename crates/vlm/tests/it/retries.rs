@@ -84,15 +84,16 @@ async fn the_deadline_bounds_the_setup_and_names_the_stage() {
 
 #[tokio::test]
 async fn a_slow_answer_hits_the_request_timeout() {
-    let (vlm, planner) = common::fake_vlm_planner_with(|c| {
-        c.timeout = Duration::from_millis(100);
-        c.retries = 1;
-    })
+    let (vlm, err) = common::failed_setup_with(
+        |c| {
+            c.timeout = Duration::from_millis(100);
+            c.retries = 1;
+        },
+        |s| {
+            s.delay.insert(FakeStage::Caption, Duration::from_secs(5));
+        },
+    )
     .await;
-    vlm.script(|s| {
-        s.delay.insert(FakeStage::Caption, Duration::from_secs(5));
-    });
-    let err = planner.plan(&scene::request()).await.unwrap_err();
     assert_eq!(err.kind(), ErrorKind::DeadlineExceeded);
     assert!(
         matches!(
@@ -146,11 +147,11 @@ async fn a_body_that_is_not_json_is_internal_with_a_quote() {
 
 #[tokio::test]
 async fn a_batched_status_with_the_wrong_count_is_internal_with_a_quote() {
-    let (vlm, planner) =
-        common::fake_vlm_planner_with(|c| c.vqa_mode = t2reward_vlm::config::VqaMode::Batched)
-            .await;
-    vlm.script(|s| s.batched_answers = Some(2));
-    let err = planner.plan(&scene::request()).await.unwrap_err();
+    let (vlm, err) = common::failed_setup_with(
+        |c| c.vqa_mode = t2reward_vlm::config::VqaMode::Batched,
+        |s| s.batched_answers = Some(2),
+    )
+    .await;
     common::assert_fails_at(&err, ErrorKind::Internal, Stage::InitialStatus);
     let message = err.to_string();
     assert!(

@@ -33,11 +33,9 @@ async fn plan(task: &str, detections: Vec<Detection>) -> Plan {
     assert_eq!(outcome.report.backend, "rules");
     assert_eq!(outcome.report.queries, 0);
     assert!(
-        outcome
-            .report
-            .stages
-            .iter()
-            .all(|s| s.source == StageSource::Rules)
+        common::all_from(&outcome.report, StageSource::Rules),
+        "{:?}",
+        outcome.report.stages
     );
     assert!(
         outcome.report.warnings.is_empty(),

@@ -63,7 +63,15 @@ pub async fn fake_vlm_planner_with(
 /// A setup of the scene over a fake VLM scripted by `script`, which must fail: the
 /// fake (to count what it was asked) and the error.
 pub async fn failed_setup(script: impl FnOnce(&mut Script)) -> (FakeVlm, SetupError) {
-    let (vlm, planner) = fake_vlm_planner().await;
+    failed_setup_with(|_| {}, script).await
+}
+
+/// [`failed_setup`] with the planner's [`openai_config`] changed by `adjust`.
+pub async fn failed_setup_with(
+    adjust: impl FnOnce(&mut VlmConfig),
+    script: impl FnOnce(&mut Script),
+) -> (FakeVlm, SetupError) {
+    let (vlm, planner) = fake_vlm_planner_with(adjust).await;
     vlm.script(script);
     let err = planner.plan(&scene::request()).await.unwrap_err();
     (vlm, err)
@@ -81,6 +89,11 @@ pub fn stages(report: &SetupReport) -> Vec<(Stage, u32, StageSource)> {
 /// Asserts that a setup failed with an error of `kind` naming `stage`.
 pub fn assert_fails_at(err: &SetupError, kind: ErrorKind, stage: Stage) {
     assert_eq!((err.kind(), err.stage()), (kind, stage), "{err}");
+}
+
+/// Whether every stage of `report` came from `source`.
+pub fn all_from(report: &SetupReport, source: StageSource) -> bool {
+    report.stages.iter().all(|s| s.source == source)
 }
 
 /// The initial status (h0) of each subgoal of `plan`.
