@@ -144,6 +144,10 @@ impl FilterConfig {
     /// Default `initial_status_error`: the VQA error the paper reports is about 20 %.
     pub const DEFAULT_INITIAL_STATUS_ERROR: f64 = 0.2;
 
+    /// The largest subgoal weight: rewards are weighted sums of h_hat changes, and weights
+    /// near f64::MAX would make them infinite.
+    pub const MAX_SUBGOAL_WEIGHT: f64 = 1e6;
+
     /// Checks every setting for a filter over `n_subgoals` subgoals. The error names
     /// the first offending field and says what was expected.
     pub fn validate(&self, n_subgoals: usize) -> Result<(), ConfigError> {
@@ -242,11 +246,11 @@ impl FilterConfig {
             if let Some((i, w)) = weights
                 .iter()
                 .enumerate()
-                .find(|(_, w)| !(w.is_finite() && **w >= 0.0))
+                .find(|(_, w)| !(0.0..=Self::MAX_SUBGOAL_WEIGHT).contains(*w))
             {
                 return Err(ConfigError::new(
                     ConfigField::SubgoalWeights,
-                    "finite, non-negative weights",
+                    "weights in [0, 1e6]",
                     format!("{w} at index {i}"),
                 ));
             }

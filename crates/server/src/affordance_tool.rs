@@ -84,8 +84,25 @@ pub fn run(command: AffordanceCommand) -> ExitCode {
     }
 }
 
+/// The file's text, read no further than the program size limit allows: a path such
+/// as /dev/zero must not be read whole.
 fn read(path: &Path) -> Result<String, String> {
-    std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))
+    use std::io::Read as _;
+    let max = Limits::default().max_source_bytes;
+    let fail = |e: std::io::Error| format!("{}: {e}", path.display());
+    let file = std::fs::File::open(path).map_err(fail)?;
+    let mut bytes = Vec::new();
+    // One byte past the limit tells "too long" from "exactly at the limit".
+    file.take(max as u64 + 1)
+        .read_to_end(&mut bytes)
+        .map_err(fail)?;
+    if bytes.len() > max {
+        return Err(format!(
+            "{}: longer than {max} bytes, the most a program or box file may have",
+            path.display()
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| format!("{}: not UTF-8 text: {e}", path.display()))
 }
 
 /// `Ok("ok\n")` or the compile error prefixed with the file name.
@@ -252,6 +269,20 @@ mod tests {
             "{error}"
         );
         assert!(error.contains("\"blue bowl\""), "{error}");
+    }
+
+    #[test]
+    fn an_endless_file_is_read_only_up_to_the_program_limit() {
+        let args = CheckArgs {
+            file: PathBuf::from("/dev/zero"),
+            labels: "red cube".into(),
+            image: ImageSize::new(640, 480),
+        };
+        let error = check(&args).unwrap_err();
+        assert!(
+            error.starts_with("/dev/zero: longer than 16384 bytes"),
+            "{error}"
+        );
     }
 
     #[test]

@@ -27,6 +27,10 @@ fn config_keys() -> Vec<String> {
     }
 }
 
+/// The shortest idle sweep: the sweep walks every episode, and a shorter period only
+/// spends CPU on it.
+const MIN_SWEEP_INTERVAL: Duration = Duration::from_millis(100);
+
 /// Everything `t2reward serve` needs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -312,10 +316,24 @@ impl Config {
                 message: "must be at least 1".into(),
             });
         }
-        if self.episodes.sweep_interval.is_zero() {
+        if self.episodes.sweep_interval < MIN_SWEEP_INTERVAL {
             return Err(ConfigLoadError::OutOfRange {
                 key: "episodes.sweep_interval",
-                message: "must be longer than zero".into(),
+                message: format!(
+                    "must be at least {}, got {}",
+                    humantime_serde::re::humantime::format_duration(MIN_SWEEP_INTERVAL),
+                    humantime_serde::re::humantime::format_duration(self.episodes.sweep_interval)
+                ),
+            });
+        }
+        if self.shutdown.grace_period > self.shutdown.drain_timeout {
+            return Err(ConfigLoadError::OutOfRange {
+                key: "shutdown.grace_period",
+                message: format!(
+                    "must not be longer than shutdown.drain_timeout ({}), got {}",
+                    humantime_serde::re::humantime::format_duration(self.shutdown.drain_timeout),
+                    humantime_serde::re::humantime::format_duration(self.shutdown.grace_period)
+                ),
             });
         }
         if self.tls.cert.is_some() != self.tls.key.is_some() {

@@ -10,10 +10,12 @@ use crate::stage::Stage;
 
 /// The distinct labels of `detections`, in first-seen order.
 pub(crate) fn detection_labels(detections: &[Detection]) -> Vec<String> {
+    // A set beside the list keeps this linear: a client may send thousands of labels.
+    let mut seen = std::collections::HashSet::new();
     let mut labels: Vec<String> = Vec::new();
     for detection in detections {
         let label = detection.label.trim();
-        if !label.is_empty() && !labels.iter().any(|known| known == label) {
+        if !label.is_empty() && seen.insert(label) {
             labels.push(label.to_owned());
         }
     }

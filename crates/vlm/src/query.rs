@@ -27,6 +27,12 @@ impl ImageFormatError {
     pub(crate) fn new(message: impl Into<String>) -> Self {
         Self(message.into())
     }
+
+    /// What is wrong with the image, without the `image:` prefix (for callers that
+    /// name the field themselves).
+    pub fn reason(&self) -> &str {
+        &self.0
+    }
 }
 
 impl PromptImage {

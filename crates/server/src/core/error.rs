@@ -6,6 +6,19 @@ use std::fmt;
 use t2reward_filter::{ConfigError as FilterConfigError, ConfigField};
 use t2reward_vlm::error::SetupError;
 
+/// The most characters of a client's value that a message repeats: enough to recognise
+/// it, never enough to make the reply outgrow the status header.
+pub const ECHO_CHARS: usize = 64;
+
+/// `text` quoted for a message, cut to [`ECHO_CHARS`] characters (and its length said)
+/// when longer.
+pub fn echo(text: &str) -> String {
+    match text.char_indices().nth(ECHO_CHARS) {
+        Some((end, _)) => format!("{:?}... ({} bytes)", &text[..end], text.len()),
+        None => format!("{text:?}"),
+    }
+}
+
 /// Where in a request a bad value sits, as the API spells it: `detections[3].box.x1`,
 /// `labels["env"]`, `filter.alpha`. Built segment by segment, so every message spells
 /// paths the same way.
@@ -45,7 +58,7 @@ impl FieldPath {
     #[must_use]
     pub fn key(mut self, key: &str) -> Self {
         use fmt::Write as _;
-        let _ = write!(self.0, "[{key:?}]");
+        let _ = write!(self.0, "[{}]", echo(key));
         self
     }
 

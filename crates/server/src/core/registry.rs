@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use dashmap::DashMap;
 
-use crate::core::error::{EndReason, ServiceError};
+use crate::core::error::{EndReason, ServiceError, echo};
 use crate::metrics;
 
 /// An episode's id: 128 random bits, shown as 32 lowercase hex digits.
@@ -34,7 +34,10 @@ impl EpisodeId {
             Ok(value) if valid => Ok(Self(value)),
             _ => Err(ServiceError::invalid(
                 "episode_id",
-                format!("expected the 32 hex digits that OpenEpisode returned, got {text:?}"),
+                format!(
+                    "expected the 32 hex digits that OpenEpisode returned, got {}",
+                    echo(text)
+                ),
             )),
         }
     }
@@ -114,12 +117,21 @@ impl Drop for Reservation {
 #[derive(Debug)]
 pub struct EpisodeRegistry<T> {
     episodes: DashMap<EpisodeId, Arc<EpisodeEntry<T>>>,
-    /// Recently closed or expired ids, so late calls learn why.
-    ended: DashMap<EpisodeId, (EndReason, Instant)>,
+    /// Recently closed or expired ids with their owner, so the owner's late calls learn
+    /// why (anyone else gets the NOT_FOUND of an id never seen).
+    ended: DashMap<EpisodeId, Ended>,
     /// Open episodes plus reservations.
     open: Arc<AtomicUsize>,
     max_open: usize,
     remember_ended: Duration,
+}
+
+/// Why and when an episode ended, and whose it was.
+#[derive(Debug, Clone, Copy)]
+struct Ended {
+    reason: EndReason,
+    at: Instant,
+    owner: u64,
 }
 
 /// The most ended ids remembered at once; beyond it, late calls get a plain NOT_FOUND.
@@ -216,7 +228,7 @@ impl<T> EpisodeRegistry<T> {
         {
             Some((_, entry)) => {
                 self.open.fetch_sub(1, Ordering::AcqRel);
-                self.remember(id, reason);
+                self.remember(id, owner, reason);
                 self.report_active();
                 Ok(entry)
             }
@@ -241,12 +253,12 @@ impl<T> EpisodeRegistry<T> {
             // Re-check under the shard lock: a call may have touched it meanwhile.
             if let Some((_, entry)) = self.episodes.remove_if(&id, |_, e| e.idle() > idle_timeout) {
                 self.open.fetch_sub(1, Ordering::AcqRel);
-                self.remember(id, EndReason::Expired);
+                self.remember(id, entry.owner, EndReason::Expired);
                 expired.push(entry);
             }
         }
         let window = self.remember_ended;
-        self.ended.retain(|_, (_, at)| at.elapsed() <= window);
+        self.ended.retain(|_, ended| ended.at.elapsed() <= window);
         if !expired.is_empty() {
             self.report_active();
         }
@@ -272,20 +284,23 @@ impl<T> EpisodeRegistry<T> {
         metrics::episodes_active(self.episodes.len());
     }
 
-    fn remember(&self, id: EpisodeId, reason: EndReason) {
+    fn remember(&self, id: EpisodeId, owner: u64, reason: EndReason) {
         if self.ended.len() < MAX_REMEMBERED_ENDED {
-            self.ended.insert(id, (reason, Instant::now()));
+            let at = Instant::now();
+            self.ended.insert(id, Ended { reason, at, owner });
         }
     }
 
-    fn not_found(&self, id: EpisodeId, _owner: u64) -> ServiceError {
+    /// NOT_FOUND for `id`: why it ended, if `owner` opened it and it ended recently;
+    /// else exactly what an id never seen gets.
+    fn not_found(&self, id: EpisodeId, owner: u64) -> ServiceError {
         match self.ended.get(&id) {
-            Some(ended) => ServiceError::EpisodeEnded {
+            Some(ended) if ended.owner == owner => ServiceError::EpisodeEnded {
                 id: id.to_string(),
-                reason: ended.0,
-                ago_seconds: ended.1.elapsed().as_secs_f64(),
+                reason: ended.reason,
+                ago_seconds: ended.at.elapsed().as_secs_f64(),
             },
-            None => ServiceError::EpisodeNotFound { id: id.to_string() },
+            _ => ServiceError::EpisodeNotFound { id: id.to_string() },
         }
     }
 }
@@ -357,6 +372,14 @@ mod tests {
         assert!(err.to_string().contains("it was closed"), "{err}");
         let unknown = registry.get(EpisodeId::random(), 7).unwrap_err();
         assert!(matches!(unknown, ServiceError::EpisodeNotFound { .. }));
+        // Another token learns nothing of the closed episode: its answer is the one
+        // for an id never seen, message included.
+        let foreign = registry.get(id, 8).unwrap_err();
+        assert!(matches!(foreign, ServiceError::EpisodeNotFound { .. }));
+        assert_eq!(
+            foreign.to_string(),
+            ServiceError::EpisodeNotFound { id: id.to_string() }.to_string()
+        );
     }
 
     #[test]

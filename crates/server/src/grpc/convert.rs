@@ -17,8 +17,9 @@ use crate::core::trace::TraceRow;
 
 /// Rows of h_hat kept for GetEpisode when the client does not say.
 pub const DEFAULT_TRACE_LENGTH: u32 = 1000;
-/// The most trace rows a client may ask for.
-pub const MAX_TRACE_LENGTH: u32 = 100_000;
+/// The most trace rows a client may ask for: with the most subgoals, GetEpisode's reply
+/// stays under gRPC's default 4 MiB message limit.
+pub const MAX_TRACE_LENGTH: u32 = 10_000;
 
 /// The filter settings of a request over the defaults of its motion model (the
 /// request's, else the server's `[filter] motion`); the seed is drawn when absent.

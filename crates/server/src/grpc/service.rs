@@ -19,7 +19,7 @@ use t2reward_vlm::planner::SetupPlanner;
 
 use crate::config::Config;
 use crate::core::episode::Episode;
-use crate::core::error::{EndReason, ServiceError};
+use crate::core::error::{EndReason, ServiceError, echo};
 use crate::core::frame::CheckedFrame;
 use crate::core::registry::{EpisodeEntry, EpisodeId, EpisodeRegistry};
 use crate::grpc::auth::Owner;
@@ -66,13 +66,15 @@ impl AppState {
         } else if name == self.rules.backend() {
             Ok(&self.rules)
         } else {
+            let (configured, rules) = (self.planner.backend(), self.rules.backend());
+            let offered = if configured == rules {
+                format!("{configured:?}")
+            } else {
+                format!("{configured:?} and {rules:?}")
+            };
             Err(ServiceError::invalid(
                 "vlm_backend",
-                format!(
-                    "unknown backend {name:?}; this server has {:?} and {:?}",
-                    self.planner.backend(),
-                    self.rules.backend()
-                ),
+                format!("unknown backend {}; this server has {offered}", echo(name)),
             ))
         }
     }
@@ -173,7 +175,9 @@ impl RewardApi {
         let entry = self.state.registry.insert(reservation, owner, episode);
         reply.episode_id = entry.id().to_string();
         metrics::episode_opened();
-        tracing::info!(episode = %entry.id(), %task, queries = setup.queries, "episode opened");
+        // The task is the client's text: logged escaped, so that a newline in it cannot
+        // forge a log line.
+        tracing::info!(episode = %entry.id(), ?task, queries = setup.queries, "episode opened");
         Ok(reply)
     }
 
@@ -187,6 +191,7 @@ impl RewardApi {
         let entry = self.state.episode(&request.episode_id, owner)?;
         let limits = &self.state.config.limits;
         let image = validate::recheck_image(request.image, limits)?;
+        validate::recheck_detections(&request.detections, limits)?;
         // Snapshot under the lock, ask the VLM without it, apply under it again.
         let (check, generation) = {
             let episode = entry.lock();
@@ -211,6 +216,8 @@ impl RewardApi {
         };
         let planner = &self.state.planner;
         let outcome = planner.recheck(&check).await.map_err(ServiceError::Setup)?;
+        // A revised plan is as untrusted as the first one: the same bounds hold.
+        setup::check_plan(&outcome.plan, limits)?;
         let mut episode = entry.lock();
         if episode.plan_generation() != generation {
             return Err(ServiceError::Aborted(
@@ -429,9 +436,9 @@ async fn run_stream(
                     return Err(ServiceError::invalid(
                         "episode_id",
                         format!(
-                            "a stream serves one episode ({}); got {:?}",
+                            "a stream serves one episode ({}); got {}",
                             open.id(),
-                            request.episode_id
+                            echo(&request.episode_id)
                         ),
                     ));
                 }

@@ -59,7 +59,7 @@ pub async fn open_episode(
 }
 
 /// Bounds on the plan whoever made it (a VLM's answer is as untrusted as a client's).
-fn check_plan(plan: &Plan, limits: &RequestLimits) -> Result<(), ServiceError> {
+pub(crate) fn check_plan(plan: &Plan, limits: &RequestLimits) -> Result<(), ServiceError> {
     let too_big = |what: String| {
         ServiceError::Setup(SetupError::Unparseable {
             stage: Stage::Subgoals,

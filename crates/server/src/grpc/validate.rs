@@ -71,11 +71,14 @@ pub fn rect(b: Option<&pb::BoundingBox>, image: ImageSize) -> Result<Rect, Field
     }
     let (w, h) = (f64::from(image.width), f64::from(image.height));
     let (mx, my) = (OUTSIDE_MARGIN * w, OUTSIDE_MARGIN * h);
-    if x2 < -mx || y2 < -my || x1 > w + mx || y1 > h + my {
+    // Every corner, not only the box as a whole: a box from -1e30 to the image's middle
+    // overlaps the image but says nothing about where the object is.
+    let within = |v: f64, size: f64, margin: f64| (-margin..=size + margin).contains(&v);
+    if !(within(x1, w, mx) && within(x2, w, mx) && within(y1, h, my) && within(y2, h, my)) {
         return Err(FieldError::new(
             here(),
             format!(
-                "({x1}, {y1}, {x2}, {y2}) lies far outside the {}x{} image",
+                "({x1}, {y1}, {x2}, {y2}) reaches far outside the {}x{} image",
                 image.width, image.height
             ),
         ));
@@ -170,19 +173,10 @@ pub fn image(
         ));
     }
     let image =
-        PromptImage::from_encoded(bytes).map_err(|e| FieldError::new(path(), e.to_string()))?;
+        PromptImage::from_encoded(bytes).map_err(|e| FieldError::new(path(), e.reason()))?;
     let (width, height) = image.dimensions();
     let size = ImageSize::new(width, height);
-    let pixels = u64::from(width) * u64::from(height);
-    if pixels > limits.max_image_pixels {
-        return Err(FieldError::new(
-            path(),
-            format!(
-                "is {width}x{height} = {pixels} pixels, at most {} allowed",
-                limits.max_image_pixels
-            ),
-        ));
-    }
+    pixels(path(), size, limits)?;
     if !size.is_valid() {
         return Err(FieldError::new(
             path(),
@@ -190,6 +184,22 @@ pub fn image(
         ));
     }
     Ok((image, size))
+}
+
+/// An image of `size` (sent, or only declared in `image_size`) within the pixel limit.
+fn pixels(path: FieldPath, size: ImageSize, limits: &RequestLimits) -> Result<(), FieldError> {
+    let (width, height) = (size.width, size.height);
+    let pixels = u64::from(width) * u64::from(height);
+    if pixels > limits.max_image_pixels {
+        return Err(FieldError::new(
+            path,
+            format!(
+                "is {width}x{height} = {pixels} pixels, at most {} allowed",
+                limits.max_image_pixels
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// An OpenEpisodeRequest that passed every check that does not need the plan.
@@ -229,7 +239,10 @@ pub fn open_episode(
             .as_ref()
             .map(|s| ImageSize::new(s.width, s.height));
         match size {
-            Some(size) if size.is_valid() => (None, size),
+            Some(size) if size.is_valid() => {
+                pixels(FieldPath::new("image_size"), size, limits)?;
+                (None, size)
+            }
             _ => {
                 return Err(ServiceError::invalid(
                     "image",
@@ -319,6 +332,28 @@ fn overrides(
         o.subgoals.len(),
         limits.max_subgoals,
     )?;
+    for (i, subgoal) in o.subgoals.iter().enumerate() {
+        let at = || plan().field("subgoals").index(i);
+        // A subgoal's text is a sentence, like a task.
+        bytes(at().field("text"), &subgoal.text, limits.max_task_bytes)?;
+        bytes(
+            at().field("target"),
+            &subgoal.target,
+            limits.max_label_bytes,
+        )?;
+        count(
+            at().field("references"),
+            subgoal.references.len(),
+            limits.max_objects,
+        )?;
+        for (j, reference) in subgoal.references.iter().enumerate() {
+            bytes(
+                at().field("references").index(j),
+                reference,
+                limits.max_label_bytes,
+            )?;
+        }
+    }
     count(
         plan().field("initial_status"),
         o.initial_status.len(),
@@ -340,6 +375,29 @@ fn overrides(
 }
 
 /// A RecheckRequest's image, checked as OpenEpisode's is.
+/// Recheck's boxes, before any is looked at: as many as a frame may carry, and no more
+/// distinct labels than a plan may have objects (each unknown label may become one).
+pub fn recheck_detections(
+    detections: &[pb::Detection],
+    limits: &RequestLimits,
+) -> Result<(), FieldError> {
+    let path = || FieldPath::new("detections");
+    count(path(), detections.len(), limits.max_detections_per_frame)?;
+    let labels: std::collections::HashSet<&str> =
+        detections.iter().map(|d| d.label.trim()).collect();
+    if labels.len() > limits.max_objects {
+        return Err(FieldError::new(
+            path(),
+            format!(
+                "name {} distinct labels, more than the {} objects a plan may have",
+                labels.len(),
+                limits.max_objects
+            ),
+        ));
+    }
+    Ok(())
+}
+
 pub fn recheck_image(
     image_bytes: Vec<u8>,
     limits: &RequestLimits,

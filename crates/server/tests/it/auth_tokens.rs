@@ -13,7 +13,7 @@ use tonic::transport::Channel;
 
 /// Adds `authorization: Bearer <token>` to every call, as an actor would.
 #[derive(Clone)]
-struct Token(MetadataValue<tonic::metadata::Ascii>);
+pub(crate) struct Token(MetadataValue<tonic::metadata::Ascii>);
 
 impl tonic::service::Interceptor for Token {
     fn call(
@@ -27,7 +27,7 @@ impl tonic::service::Interceptor for Token {
     }
 }
 
-fn with_token(
+pub(crate) fn with_token(
     channel: Channel,
     token: &str,
 ) -> RewardServiceClient<InterceptedService<Channel, Token>> {

@@ -40,7 +40,16 @@ async fn every_bad_frame_is_rejected_with_its_field() {
         ),
         (
             frame_with(11, cube(common::bbox(5000.0, 10.0, 5040.0, 20.0))),
-            "frame 11: detections[0].box: (5000, 10, 5040, 20) lies far outside the 640x480 image",
+            "frame 11: detections[0].box: (5000, 10, 5040, 20) reaches far outside the 640x480 image",
+        ),
+        (
+            // Overlapping the image is not enough: every corner must be near it.
+            frame_with(11, cube(common::bbox(-1e30, 10.0, 100.0, 20.0))),
+            "frame 11: detections[0].box: (-1000000015047466200000000000000, 10, 100, 20) reaches far outside the 640x480 image",
+        ),
+        (
+            frame_with(11, cube(common::bbox(10.0, 10.0, 100.0, f32::MAX))),
+            "frame 11: detections[0].box: (10, 10, 100, 340282346638528860000000000000000000000) reaches far outside the 640x480 image",
         ),
         (
             frame_with(11, common::detection(" ", common::bbox(1.0, 1.0, 2.0, 2.0))),

@@ -13,7 +13,8 @@ async fn each_limit_names_its_field() {
         c.limits.max_frames_per_request = 3;
         c.limits.max_task_bytes = 40;
         c.limits.max_label_bytes = 12;
-        c.limits.max_image_pixels = 32 * 32;
+        // The episodes' declared 640x480 fits; an image one column wider does not.
+        c.limits.max_image_pixels = 640 * 480;
         c.limits.max_objects = 3;
         c.limits.max_affordance_bytes = 200;
         c.limits.max_request_labels = 1;
@@ -36,10 +37,10 @@ async fn each_limit_names_its_field() {
     .await;
     expect(
         pb::OpenEpisodeRequest {
-            image: common::png(64, 64),
+            image: common::png(641, 480),
             ..base.clone()
         },
-        "image: is 64x64 = 4096 pixels, at most 1024 allowed",
+        "image: is 641x480 = 307680 pixels, at most 307200 allowed",
     )
     .await;
     let mut labels = base.clone();

@@ -6,6 +6,7 @@
 
 mod common;
 
+mod abuse;
 mod auth_tokens;
 mod frames_to_rewards;
 mod health_serving;
