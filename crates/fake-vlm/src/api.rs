@@ -20,7 +20,11 @@ fn violation(shared: &Shared, what: String) -> Response {
     (StatusCode::BAD_REQUEST, what).into_response()
 }
 
-pub(crate) async fn openai(State(shared): State<Arc<Shared>>, Json(body): Json<Value>) -> Response {
+pub(crate) async fn openai(
+    State(shared): State<Arc<Shared>>,
+    headers: HeaderMap,
+    Json(body): Json<Value>,
+) -> Response {
     let _flight = InFlight::enter(&shared);
     if body["model"] != MODEL {
         return violation(&shared, format!("model {}", body["model"]));
@@ -68,7 +72,7 @@ pub(crate) async fn openai(State(shared): State<Arc<Shared>>, Json(body): Json<V
         user: text,
         has_image: !images.is_empty(),
     };
-    respond(&shared, call, |answer| {
+    respond(&shared, call, credentials(&headers, "authorization"), |answer| {
         json!({
             "id": "chatcmpl-1",
             "object": "chat.completion",
@@ -126,22 +130,38 @@ pub(crate) async fn anthropic(
         user: text,
         has_image,
     };
-    respond(&shared, call, |answer| {
-        json!({
-            "id": "msg_1",
-            "type": "message",
-            "role": "assistant",
-            "model": MODEL,
-            "content": [{"type": "text", "text": answer}],
-            "stop_reason": "end_turn",
-        })
-    })
+    respond(
+        &shared,
+        call,
+        credentials(&headers, "x-api-key"),
+        |answer| {
+            json!({
+                "id": "msg_1",
+                "type": "message",
+                "role": "assistant",
+                "model": MODEL,
+                "content": [{"type": "text", "text": answer}],
+                "stop_reason": "end_turn",
+            })
+        },
+    )
     .await
 }
 
+/// The value of the credential header `name`, for [`Fault::EchoCredentials`].
+fn credentials(headers: &HeaderMap, name: &str) -> String {
+    let value = headers.get(name).and_then(|v| v.to_str().ok());
+    format!("{name}: {}", value.unwrap_or(""))
+}
+
 /// Records the call, then answers it as the script says; `envelope` wraps an answer's
-/// text in the API's JSON.
-async fn respond(shared: &Shared, call: Call, envelope: impl Fn(&str) -> Value) -> Response {
+/// text in the API's JSON, `credentials` is what the request authenticated with.
+async fn respond(
+    shared: &Shared,
+    call: Call,
+    credentials: String,
+    envelope: impl Fn(&str) -> Value,
+) -> Response {
     let stage = call.stage;
     let user = call.user.clone();
     lock(&shared.calls).push(call);
@@ -187,7 +207,30 @@ async fn respond(shared: &Shared, call: Call, envelope: impl Fn(&str) -> Value) 
         )
             .into_response(),
         Some(Fault::CutShort) => cut_short(envelope(&answer()).to_string()),
+        Some(Fault::Huge(bytes)) => huge(bytes),
+        Some(Fault::EchoCredentials) => (
+            StatusCode::BAD_REQUEST,
+            format!("rejected request with {credentials}"),
+        )
+            .into_response(),
     }
+}
+
+/// A 200 of `bytes` spaces in 64 KiB chunks, with no Content-Length: only a reader that
+/// counts what it has read can stop it.
+fn huge(bytes: usize) -> Response {
+    const CHUNK: usize = 64 * 1024;
+    let chunk = Bytes::from(vec![b' '; CHUNK]);
+    let chunks = (0..bytes.div_ceil(CHUNK)).map(move |i| {
+        let len = CHUNK.min(bytes - i * CHUNK);
+        Ok::<_, std::io::Error>(chunk.slice(..len))
+    });
+    let mut response = Response::new(Body::from_stream(futures::stream::iter(chunks)));
+    response.headers_mut().insert(
+        header::CONTENT_TYPE,
+        header::HeaderValue::from_static("application/json"),
+    );
+    response
 }
 
 /// A 200 whose body stops halfway: the declared length is the whole body's, the stream

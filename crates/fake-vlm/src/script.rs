@@ -20,6 +20,12 @@ pub enum Fault {
     NotJson,
     /// Answer well-formed JSON whose text is babble.
     Garbage,
+    /// Answer 200 with a body of this many bytes, streamed without a declared length
+    /// (an upstream gone wrong).
+    Huge(usize),
+    /// Answer 400 repeating the request's credentials (Authorization or x-api-key), as
+    /// a carelessly logging proxy does.
+    EchoCredentials,
 }
 
 /// The fake's behaviour; change it between calls with

@@ -11,6 +11,7 @@ use tokio::sync::Semaphore;
 
 use crate::circuit_breaker::{BreakerConfig, CircuitBreaker};
 use crate::error::VlmError;
+use crate::redact::{Secrets, display_url};
 
 /// How often and how patiently to retry.
 #[derive(Debug, Clone, Copy)]
@@ -128,7 +129,7 @@ impl HttpTransport {
         let Ok(_permit) = self.permits.acquire().await else {
             return Attempt::Done(Err(VlmError::Unreachable {
                 backend: self.backend,
-                url: url.to_owned(),
+                url: display_url(url),
                 attempts: 0,
                 message: "backend closed".into(),
             }));
@@ -143,16 +144,28 @@ impl HttpTransport {
             .json(body)
             .send()
             .await;
+        // Upstream text is relayed to clients only redacted (and cut short).
+        let secrets = Secrets::of(url, headers);
         let response = match sent {
             Ok(response) => response,
-            Err(err) => return self.transport_failure(url, err),
+            Err(err) => return self.transport_failure(url, &secrets, err),
         };
         let status = response.status();
         let retry_after = parse_retry_after(response.headers());
-        let text = match response.text().await {
-            Ok(text) => text,
-            Err(err) => return self.transport_failure(url, err),
+        let text = match read_capped(response).await {
+            Ok(Some(text)) => text,
+            Ok(None) => {
+                return Attempt::Done(Err(VlmError::Malformed {
+                    backend,
+                    message: format!(
+                        "the answer is longer than {MAX_ANSWER_BYTES} bytes; not read further"
+                    ),
+                }));
+            }
+            Err(err) => return self.transport_failure(url, &secrets, err),
         };
+        // Before anything reads it: the answer's text ends up quoted in errors.
+        let text = secrets.redact(&text);
         if status.is_success() {
             return Attempt::Done(
                 serde_json::from_str(&text).map_err(|err| VlmError::Malformed {
@@ -183,10 +196,10 @@ impl HttpTransport {
         }
     }
 
-    fn transport_failure(&self, url: &str, err: reqwest::Error) -> Attempt {
+    fn transport_failure(&self, url: &str, secrets: &Secrets, err: reqwest::Error) -> Attempt {
         let backend = self.backend;
         let timeout = self.timeout;
-        let url = url.to_owned();
+        let url = display_url(url);
         if err.is_timeout() {
             Attempt::Retryable {
                 error: Box::new(move |attempts| VlmError::Timeout {
@@ -198,7 +211,7 @@ impl HttpTransport {
             }
         } else {
             // Connection refused or reset, DNS, a body cut short: worth another try.
-            let message = error_chain(&err);
+            let message = secrets.redact(&error_chain(&err.without_url()));
             Attempt::Retryable {
                 error: Box::new(move |attempts| VlmError::Unreachable {
                     backend,
@@ -210,6 +223,29 @@ impl HttpTransport {
             }
         }
     }
+}
+
+/// The longest answer read from a VLM. A chat completion is kilobytes; a longer body is
+/// a fault upstream, and reading it whole would take the server's memory with it.
+pub const MAX_ANSWER_BYTES: usize = 8 * 1024 * 1024;
+
+/// The response body as text, or `None` once it is longer than [`MAX_ANSWER_BYTES`]
+/// (by its declared length, or by what has arrived).
+async fn read_capped(mut response: reqwest::Response) -> Result<Option<String>, reqwest::Error> {
+    if response
+        .content_length()
+        .is_some_and(|declared| declared > MAX_ANSWER_BYTES as u64)
+    {
+        return Ok(None);
+    }
+    let mut bytes = Vec::new();
+    while let Some(chunk) = response.chunk().await? {
+        if bytes.len() + chunk.len() > MAX_ANSWER_BYTES {
+            return Ok(None);
+        }
+        bytes.extend_from_slice(&chunk);
+    }
+    Ok(Some(String::from_utf8_lossy(&bytes).into_owned()))
 }
 
 /// One attempt's result: final, or worth retrying (with the error to report if the

@@ -58,6 +58,7 @@ mod plan_check;
 pub mod planner;
 pub mod prompts;
 pub mod query;
+mod redact;
 pub mod report;
 pub mod rules;
 pub mod set_of_mark;

@@ -1,7 +1,8 @@
 //! A faulty VLM behind the real server: each fault ends OpenEpisode with its documented
 //! status before the client's deadline (slow: DEADLINE_EXCEEDED naming the stage;
-//! 500, 429, dropped connections: UNAVAILABLE; garbage: INTERNAL quoting the answer; a
-//! plan of the wrong size: INVALID_ARGUMENT or INTERNAL), and leaves the server
+//! 500, 429, dropped connections: UNAVAILABLE; garbage: INTERNAL quoting the answer; an
+//! endless body: INTERNAL once 8 MiB are read; a plan of the wrong size:
+//! INVALID_ARGUMENT or INTERNAL; credentials the upstream echoes: redacted), and leaves the server
 //! healthy: health SERVING, an episode opened before the fault streams on, and a new
 //! episode opens once the VLM recovers.
 //!
@@ -9,6 +10,7 @@
 //! that runs out, so a call that ends with the documented code ended within it.
 
 use crate::common;
+use crate::common::Served as _;
 
 use std::time::Duration;
 
@@ -103,6 +105,16 @@ const FAULTS: &[FaultCase] = &[
         requests: None,
     },
     FaultCase {
+        name: "an endless answer is read no further than its cap",
+        config: |_| {},
+        fault: |s| s.outage = Some(Fault::Huge(300 << 20)),
+        deadline: DEADLINE,
+        code: Code::Internal,
+        kind: "vlm_answer_unusable",
+        says: &["the answer is longer than 8388608 bytes; not read further"],
+        requests: None,
+    },
+    FaultCase {
         name: "a wrong number of batched answers ends with INTERNAL quoting it",
         config: |c| c.vlm.vqa_mode = t2reward_vlm::config::VqaMode::Batched,
         fault: |s| s.batched_answers = Some(5),
@@ -163,6 +175,35 @@ async fn a_dropped_connection_that_recovers_on_retry_still_opens_the_episode() {
     assert_eq!(opened.plan.unwrap().subgoals.len(), 3);
     assert_eq!(scene.vlm.count(FakeStage::Caption), 3);
     scene.assert_healthy_after_recovery(Duration::ZERO).await;
+}
+
+#[tokio::test]
+async fn credentials_an_upstream_echoes_are_redacted() {
+    let vlm = t2reward_fake_vlm::FakeVlm::start().await;
+    let url = vlm
+        .openai_url()
+        .replacen("http://", "http://alice:hunter2@", 1);
+    let mut vars = common::fake_vlm_env(&url);
+    vars.push(("T2REWARD_VLM_API_KEY", "sk-live-secret-1234".into()));
+    let vars: Vec<(&str, &str)> = vars.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let server =
+        common::served_binary::ServedBinary::start(env!("CARGO_BIN_EXE_t2reward"), &vars).await;
+    let mut scene = VlmScene::over(vlm, server).await;
+    scene
+        .vlm
+        .script(|s| s.outage = Some(Fault::EchoCredentials));
+    let message = scene
+        .open_fails(DEADLINE, Code::Internal, "vlm_answer_unusable")
+        .await;
+    assert!(
+        message.contains("rejected request with authorization: "),
+        "{message}"
+    );
+    assert!(message.contains("[redacted]"), "{message}");
+    for secret in ["sk-live-secret-1234", "hunter2", "alice"] {
+        assert!(!message.contains(secret), "{secret} leaked: {message}");
+    }
+    scene.server.stop().await;
 }
 
 #[tokio::test]

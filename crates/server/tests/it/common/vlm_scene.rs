@@ -53,7 +53,8 @@ impl VlmScene<ServedBinary> {
 }
 
 impl<S: Served> VlmScene<S> {
-    async fn over(vlm: FakeVlm, server: S) -> Self {
+    /// The scene around a server already started over `vlm`.
+    pub async fn over(vlm: FakeVlm, server: S) -> Self {
         let mut client = super::client(&server).await;
         let id = super::open_inside(&mut client, 3).await;
         let mut bystander = FrameStream::open(&mut client, &id).await;
