@@ -16,6 +16,7 @@ use dashmap::DashMap;
 
 use crate::core::error::{EndReason, ServiceError, echo};
 use crate::metrics;
+use tokio_util::sync::CancellationToken;
 
 /// An episode's id: 128 random bits, shown as 32 lowercase hex digits.
 #[derive(Clone, Copy, PartialEq, Eq, Hash)]
@@ -65,6 +66,9 @@ pub struct EpisodeEntry<T> {
     opened: Instant,
     /// Milliseconds after `opened` of the last call; read by the sweep.
     last_used_ms: AtomicU64,
+    /// Cancelled when the registry lets the episode go (closed or expired), so that a
+    /// stream holding the entry ends with it instead of outliving it.
+    ended: CancellationToken,
     state: Mutex<T>,
 }
 
@@ -89,6 +93,16 @@ impl<T> EpisodeEntry<T> {
     pub fn touch(&self) {
         let now = u64::try_from(self.opened.elapsed().as_millis()).unwrap_or(u64::MAX);
         self.last_used_ms.store(now, Ordering::Relaxed);
+    }
+
+    /// Whether the registry has let the episode go.
+    pub fn is_ended(&self) -> bool {
+        self.ended.is_cancelled()
+    }
+
+    /// Resolves once the registry has let the episode go.
+    pub async fn ended(&self) {
+        self.ended.cancelled().await;
     }
 
     /// Locks the episode's state. A panic while locked cannot leave it half-updated in
@@ -191,6 +205,7 @@ impl<T> EpisodeRegistry<T> {
             owner,
             opened: Instant::now(),
             last_used_ms: AtomicU64::new(0),
+            ended: CancellationToken::new(),
             state: Mutex::new(state),
         });
         self.episodes.insert(entry.id, Arc::clone(&entry));
@@ -228,6 +243,7 @@ impl<T> EpisodeRegistry<T> {
         {
             Some((_, entry)) => {
                 self.open.fetch_sub(1, Ordering::AcqRel);
+                entry.ended.cancel();
                 self.remember(id, owner, reason);
                 self.report_active();
                 Ok(entry)
@@ -253,6 +269,7 @@ impl<T> EpisodeRegistry<T> {
             // Re-check under the shard lock: a call may have touched it meanwhile.
             if let Some((_, entry)) = self.episodes.remove_if(&id, |_, e| e.idle() > idle_timeout) {
                 self.open.fetch_sub(1, Ordering::AcqRel);
+                entry.ended.cancel();
                 self.remember(id, entry.owner, EndReason::Expired);
                 expired.push(entry);
             }
@@ -289,6 +306,11 @@ impl<T> EpisodeRegistry<T> {
             let at = Instant::now();
             self.ended.insert(id, Ended { reason, at, owner });
         }
+    }
+
+    /// The NOT_FOUND that calls on `entry` get now that it has ended.
+    pub fn gone(&self, entry: &EpisodeEntry<T>, owner: u64) -> ServiceError {
+        self.not_found(entry.id, owner)
     }
 
     /// NOT_FOUND for `id`: why it ended, if `owner` opened it and it ended recently;

@@ -296,6 +296,9 @@ impl RewardApi {
         let mut episode = entry.lock();
         let mut updates = Vec::new();
         for frame in &request.frames {
+            if entry.is_ended() {
+                return Err(self.state.registry.gone(&entry, owner));
+            }
             if let Some(update) = apply_frame(&mut episode, frame, limits)? {
                 updates.push(update);
             }
@@ -405,6 +408,17 @@ impl pb::reward_service_server::RewardService for RewardApi {
     }
 }
 
+/// The stream's episode, once it has ended; never before the stream names one.
+async fn ended(entry: Option<&EpisodeEntry<Episode>>) -> &EpisodeEntry<Episode> {
+    match entry {
+        Some(entry) => {
+            entry.ended().await;
+            entry
+        }
+        None => std::future::pending().await,
+    }
+}
+
 /// Reads frames until the client ends the stream, an error, or shutdown. On shutdown
 /// the frame being applied is finished and answered, then the stream ends with
 /// UNAVAILABLE so the client knows to reconnect elsewhere.
@@ -418,8 +432,11 @@ async fn run_stream(
     loop {
         let message = tokio::select! {
             biased;
-            message = inbound.next() => message,
             () = state.stopping.cancelled() => return Err(ServiceError::Draining),
+            // The registry is the one source of liveness: a closed or expired episode
+            // ends its stream at once, and the stream lets go of its memory.
+            gone = ended(entry.as_deref()) => return Err(state.registry.gone(gone, owner)),
+            message = inbound.next() => message,
         };
         let request = match message {
             None => return Ok(()),

@@ -393,3 +393,63 @@ async fn recheck_is_held_to_open_episodes_limits() {
     assert_eq!(state.plan.unwrap().objects.len(), 2);
     server.stop().await;
 }
+
+#[tokio::test]
+async fn a_stream_ends_with_its_episode() {
+    let server = ServedBinary::start(
+        BINARY,
+        &[
+            ("T2REWARD_EPISODES__MAX_OPEN", "2"),
+            ("T2REWARD_EPISODES__IDLE_TIMEOUT", "2s"),
+            ("T2REWARD_EPISODES__SWEEP_INTERVAL", "100ms"),
+        ],
+    )
+    .await;
+    let mut client = common::client(&server).await;
+    let kind = |status: &tonic::Status| {
+        let value = status.metadata().get("t2reward-error").unwrap();
+        value.to_str().unwrap().to_owned()
+    };
+    let wait = Duration::from_secs(20);
+    // Twice as many as the server holds: a closed episode's stream does not keep it.
+    let mut ended = Vec::new();
+    for seed in 0..4 {
+        let id = client
+            .open_episode(common::inside_episode(seed))
+            .await
+            .unwrap()
+            .into_inner()
+            .episode_id;
+        let mut stream = common::FrameStream::open(&mut client, &id).await;
+        stream.step().await;
+        client
+            .close_episode(pb::CloseEpisodeRequest { episode_id: id })
+            .await
+            .unwrap();
+        let status = tokio::time::timeout(wait, stream.end())
+            .await
+            .expect("the stream ends with its episode, without another frame");
+        assert_eq!(status.code(), Code::NotFound, "{status:?}");
+        assert_eq!(kind(&status), "episode_closed");
+        ended.push(stream);
+    }
+    let id = client
+        .open_episode(common::inside_episode(9))
+        .await
+        .unwrap()
+        .into_inner()
+        .episode_id;
+    let mut idle = common::FrameStream::open(&mut client, &id).await;
+    idle.step().await;
+    let status = tokio::time::timeout(wait, idle.end())
+        .await
+        .expect("an idle stream ends when its episode expires");
+    assert_eq!(status.code(), Code::NotFound, "{status:?}");
+    assert_eq!(kind(&status), "episode_expired");
+    let scrape = common::scrape(&server).await;
+    assert!(
+        scrape.lines().any(|l| l == "t2reward_episodes_active 0"),
+        "{scrape}"
+    );
+    server.stop().await;
+}
