@@ -184,6 +184,12 @@ pub enum ServiceError {
     },
     #[error("too many open episodes: the limit is {max}; close finished episodes first")]
     TooManyEpisodes { max: usize },
+    /// A request message that could not be decoded.
+    #[error("the message could not be decoded: {0}")]
+    Undecodable(String),
+    /// A request message over the size the server accepts.
+    #[error("the message is too large: {0}")]
+    MessageTooLarge(String),
     #[error("{field}: {message}")]
     InvalidArgument { field: FieldPath, message: String },
     #[error("frame {index}: {field}: {message}")]

@@ -7,6 +7,9 @@
 //! the body, which for StreamFrames is the end of the stream. A body dropped before its
 //! trailers (the client went away) counts as CANCELLED. Calls to other services
 //! (health, reflection) pass through uncounted, which keeps the label set bounded.
+//!
+//! A unary request that tonic could not decode is answered here with the code gRPC's
+//! conventions give it (see [`status::request_decoding_error`]) before it is counted.
 
 use std::future::Future;
 use std::pin::Pin;
@@ -18,6 +21,7 @@ use http_body::{Body, Frame, SizeHint};
 use tonic::Code;
 use tower::{Layer, Service};
 
+use crate::grpc::status;
 use crate::metrics;
 
 /// The RewardService methods, the only values the `method` label takes.
@@ -83,7 +87,10 @@ where
         let started = Instant::now();
         let response = self.inner.call(request);
         Box::pin(async move {
-            let response = response.await?;
+            let mut response = response.await?;
+            if method.is_some() {
+                recode_decoding_failure(response.headers_mut());
+            }
             let mut call = method.map(|method| Call { method, started });
             if let Some(code) = grpc_status(response.headers())
                 && let Some(call) = call.take()
@@ -93,6 +100,19 @@ where
             Ok(response.map(|inner| AccountedBody { inner, call }))
         })
     }
+}
+
+/// Rewrites a trailers-only decoding failure of tonic's into the client's error, its
+/// code and kind from the one status table.
+fn recode_decoding_failure(headers: &mut HeaderMap) {
+    let Some(status) = tonic::Status::from_header_map(headers) else {
+        return;
+    };
+    let Some(error) = status::request_decoding_error(&status) else {
+        return;
+    };
+    // The status is tonic's own, so its headers are valid; a failure leaves tonic's.
+    let _ = tonic::Status::from(error).add_header(headers);
 }
 
 /// A call not yet finished.

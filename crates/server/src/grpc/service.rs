@@ -23,7 +23,7 @@ use crate::core::error::{EndReason, ServiceError, echo};
 use crate::core::frame::CheckedFrame;
 use crate::core::registry::{EpisodeEntry, EpisodeId, EpisodeRegistry};
 use crate::grpc::auth::Owner;
-use crate::grpc::{convert, deadline, setup, validate};
+use crate::grpc::{convert, deadline, setup, status, validate};
 use crate::limits::RequestLimits;
 use crate::metrics;
 
@@ -441,8 +441,12 @@ async fn run_stream(
         let request = match message {
             None => return Ok(()),
             Some(Ok(request)) => request,
-            // The client went away or sent something undecodable; nothing to answer.
+            // A message that could not be decoded ends the stream with the client's
+            // error; anything else means the client went away, with nothing to answer.
             Some(Err(status)) => {
+                if let Some(error) = status::request_decoding_error(&status) {
+                    return Err(error);
+                }
                 tracing::debug!(%status, "frame stream ended by the client");
                 return Ok(());
             }

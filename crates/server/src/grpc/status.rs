@@ -14,7 +14,10 @@ pub const ERROR_KIND_KEY: &str = "t2reward-error";
 pub fn code(error: &ServiceError) -> Code {
     match error {
         ServiceError::EpisodeNotFound { .. } | ServiceError::EpisodeEnded { .. } => Code::NotFound,
-        ServiceError::TooManyEpisodes { .. } => Code::ResourceExhausted,
+        ServiceError::TooManyEpisodes { .. } | ServiceError::MessageTooLarge(_) => {
+            Code::ResourceExhausted
+        }
+        ServiceError::Undecodable(_) => Code::InvalidArgument,
         ServiceError::InvalidArgument { .. } | ServiceError::InvalidFrame { .. } => {
             Code::InvalidArgument
         }
@@ -44,6 +47,8 @@ pub fn kind(error: &ServiceError) -> &'static str {
             ..
         } => "episode_expired",
         ServiceError::TooManyEpisodes { .. } => "too_many_episodes",
+        ServiceError::Undecodable(_) => "undecodable_message",
+        ServiceError::MessageTooLarge(_) => "message_too_large",
         ServiceError::InvalidArgument { .. } => "invalid_argument",
         ServiceError::InvalidFrame { .. } => "invalid_frame",
         ServiceError::Setup(error) => match error.kind() {
@@ -56,6 +61,26 @@ pub fn kind(error: &ServiceError) -> &'static str {
         ServiceError::Aborted(_) => "aborted",
         ServiceError::Draining => "draining",
         ServiceError::Internal(_) => "internal",
+    }
+}
+
+/// What a request-decoding status of tonic's codec means for the client: INTERNAL for
+/// bytes that are not the message and OUT_OF_RANGE for a message over the size limit,
+/// which gRPC's conventions spell INVALID_ARGUMENT and RESOURCE_EXHAUSTED (INTERNAL is
+/// the server's own fault, and fires its alerts). `None`: not a decoding failure.
+pub fn request_decoding_error(status: &Status) -> Option<ServiceError> {
+    let message = status.message();
+    match status.code() {
+        Code::Internal if message.starts_with("failed to decode Protobuf message") => {
+            Some(ServiceError::Undecodable(message.to_owned()))
+        }
+        Code::OutOfRange if message.starts_with("Error, decoded message length too large") => {
+            Some(ServiceError::MessageTooLarge(message.to_owned()))
+        }
+        Code::ResourceExhausted if message.starts_with("Error decompressing: size limit") => {
+            Some(ServiceError::MessageTooLarge(message.to_owned()))
+        }
+        _ => None,
     }
 }
 
@@ -109,6 +134,16 @@ mod tests {
                 },
                 Code::InvalidArgument,
                 "invalid_frame",
+            ),
+            (
+                ServiceError::Undecodable("x".into()),
+                Code::InvalidArgument,
+                "undecodable_message",
+            ),
+            (
+                ServiceError::MessageTooLarge("x".into()),
+                Code::ResourceExhausted,
+                "message_too_large",
             ),
             (ServiceError::Draining, Code::Unavailable, "draining"),
             (

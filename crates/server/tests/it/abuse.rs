@@ -453,3 +453,130 @@ async fn a_stream_ends_with_its_episode() {
     );
     server.stop().await;
 }
+
+/// Sends and receives message bytes as they are, to put on the wire what no generated
+/// client would.
+#[derive(Debug, Clone, Copy, Default)]
+struct RawCodec;
+
+impl tonic::codec::Codec for RawCodec {
+    type Encode = Vec<u8>;
+    type Decode = Vec<u8>;
+    type Encoder = RawCodec;
+    type Decoder = RawCodec;
+
+    fn encoder(&mut self) -> Self::Encoder {
+        RawCodec
+    }
+
+    fn decoder(&mut self) -> Self::Decoder {
+        RawCodec
+    }
+}
+
+impl tonic::codec::Encoder for RawCodec {
+    type Item = Vec<u8>;
+    type Error = tonic::Status;
+
+    fn encode(
+        &mut self,
+        item: Vec<u8>,
+        dst: &mut tonic::codec::EncodeBuf<'_>,
+    ) -> Result<(), tonic::Status> {
+        use prost::bytes::BufMut as _;
+        dst.put_slice(&item);
+        Ok(())
+    }
+}
+
+impl tonic::codec::Decoder for RawCodec {
+    type Item = Vec<u8>;
+    type Error = tonic::Status;
+
+    fn decode(
+        &mut self,
+        src: &mut tonic::codec::DecodeBuf<'_>,
+    ) -> Result<Option<Vec<u8>>, tonic::Status> {
+        use prost::bytes::Buf as _;
+        Ok(Some(src.copy_to_bytes(src.remaining()).to_vec()))
+    }
+}
+
+/// Field 1 (a string in every request) sent as a varint: no request decodes from it.
+const UNDECODABLE: &[u8] = &[0x08, 0x01, 0x0a, 0xff];
+
+async fn raw_unary(
+    channel: tonic::transport::Channel,
+    method: &str,
+    body: Vec<u8>,
+) -> tonic::Status {
+    let mut grpc = tonic::client::Grpc::new(channel);
+    grpc.ready().await.unwrap();
+    let path = format!("/t2reward.v1.RewardService/{method}")
+        .parse()
+        .unwrap();
+    grpc.unary(tonic::Request::new(body), path, RawCodec)
+        .await
+        .unwrap_err()
+}
+
+#[tokio::test]
+async fn messages_that_cannot_be_decoded_get_the_clients_codes() {
+    let server =
+        ServedBinary::start(BINARY, &[("T2REWARD_LIMITS__MAX_IMAGE_BYTES", "65536")]).await;
+    let channel = common::channel(&server).await;
+
+    let status = raw_unary(channel.clone(), "GetEpisode", UNDECODABLE.to_vec()).await;
+    assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
+    assert_eq!(
+        status.metadata().get("t2reward-error").unwrap(),
+        "undecodable_message"
+    );
+
+    let status = raw_unary(channel.clone(), "OpenEpisode", vec![0; 4 << 20]).await;
+    assert_eq!(status.code(), Code::ResourceExhausted, "{status:?}");
+    assert_eq!(
+        status.metadata().get("t2reward-error").unwrap(),
+        "message_too_large"
+    );
+
+    // In a stream: after a good frame, bytes that are no frame end it with the client's
+    // error, never with OK.
+    let mut client = RewardServiceClient::new(channel.clone());
+    let id = client
+        .open_episode(common::inside_episode(10))
+        .await
+        .unwrap()
+        .into_inner()
+        .episode_id;
+    let good = pb::StreamFramesRequest {
+        episode_id: id,
+        frame: Some(common::moving_frame(0)),
+    };
+    let messages = vec![prost::Message::encode_to_vec(&good), UNDECODABLE.to_vec()];
+    let mut grpc = tonic::client::Grpc::new(channel);
+    grpc.ready().await.unwrap();
+    let path = "/t2reward.v1.RewardService/StreamFrames".parse().unwrap();
+    let outcome = grpc
+        .streaming(
+            tonic::Request::new(tokio_stream::iter(messages)),
+            path,
+            RawCodec,
+        )
+        .await;
+    let status = match outcome {
+        Err(status) => status,
+        Ok(response) => {
+            let mut replies = response.into_inner();
+            loop {
+                match replies.message().await {
+                    Ok(Some(_)) => {}
+                    Ok(None) => panic!("the stream ended with OK"),
+                    Err(status) => break status,
+                }
+            }
+        }
+    };
+    assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
+    server.stop().await;
+}
