@@ -9,8 +9,8 @@ use std::sync::OnceLock;
 
 use libfuzzer_sys::fuzz_target;
 use t2reward_affordance::{
-    CompileContext, ImageSize, LabelTable, Limits, Outcome, Rect, SceneState, Scratch, check,
-    compile,
+    CompileContext, ImageSize, LabelTable, Outcome, ProgramLimits, Rect, SceneState, Scratch,
+    check, compile,
 };
 
 const IMAGE: ImageSize = ImageSize::new(640, 480);
@@ -84,7 +84,7 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     let table = labels();
-    let checked = check(source, table, IMAGE, &Limits::default());
+    let checked = check(source, table, IMAGE, &ProgramLimits::default());
     // Two targets: the program's regions are the same, the distances are not.
     for target in ["red cube", "drawer"] {
         let context = CompileContext::new(table, target, IMAGE);

@@ -25,7 +25,7 @@ pub enum CompileErrorKind {
     /// The program's outline: missing `satisfied`, a duplicate or unknown function, a
     /// wrong parameter list, code after `return`.
     Structure,
-    /// A hard bound of [`Limits`](crate::Limits) was exceeded.
+    /// A hard bound of [`ProgramLimits`](crate::ProgramLimits) was exceeded.
     Limit,
     /// The compile context itself is unusable (target not among the labels, zero-size
     /// image).

@@ -83,7 +83,7 @@ fn adjust(op: Adjust, b: Rect, p: f64, q: f64) -> Rect {
 }
 
 fn span(start: usize, len: usize) -> RegionSpan {
-    // The arena is bounded by `Limits::max_evaluation_rects`, far below u32::MAX.
+    // The arena is bounded by `ProgramLimits::max_evaluation_rects`, far below u32::MAX.
     RegionSpan {
         start: start as u32,
         len: len as u32,

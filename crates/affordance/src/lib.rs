@@ -30,7 +30,7 @@
 //! ```
 //!
 //! - [`compile`] parses, type-checks and compiles a program against the plan's
-//!   [`LabelTable`], the subgoal's target and the [`ImageSize`], within [`Limits`]; a
+//!   [`LabelTable`], the subgoal's target and the [`ImageSize`], within [`ProgramLimits`]; a
 //!   [`CompileError`] reads `line:column: message`. [`check`] does the same without a
 //!   target.
 //! - [`AffordanceProgram::evaluate`] reads a [`SceneState`] (per slot: the current box,
@@ -70,7 +70,7 @@ pub use error::{CompileError, CompileErrorKind};
 pub use evaluation::{Evaluation, RegionPair};
 pub use geometry::{ImageSize, Point, Rect, RectCapExceeded, RectError, Region};
 pub use labels::{LabelError, LabelTable, Slot};
-pub use limits::Limits;
+pub use limits::ProgramLimits;
 pub use outcome::{Outcome, UndefinedKind};
 pub use program::{AffordanceProgram, CompileContext, check, compile};
 pub use scene::{FrameCounts, SceneState, UnknownSlot};

@@ -3,7 +3,7 @@
 /// Bounds that keep a hostile or runaway program cheap: the first four are checked while
 /// compiling (before any deep recursion can happen), the rectangle caps on every frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Limits {
+pub struct ProgramLimits {
     /// Longest source accepted, in bytes. Default 16 KiB; real programs are under 2 KiB.
     pub max_source_bytes: usize,
     /// Deepest expression nesting: every operator, call, attribute and subscript adds a
@@ -11,7 +11,7 @@ pub struct Limits {
     /// parentheses do. Default 64. Parsing and compiling recurse once per level, always
     /// checking the bound first: at the default, compiling needs under 64 KiB of stack
     /// in an optimised build (about 400 KiB unoptimised). Values above
-    /// [`Limits::HARD_MAX_DEPTH`] count as it.
+    /// [`ProgramLimits::HARD_MAX_DEPTH`] count as it.
     pub max_depth: usize,
     /// Most expression nodes (literals, names, operators, calls...) in one program.
     /// Default 2048.
@@ -24,7 +24,7 @@ pub struct Limits {
     pub max_evaluation_rects: usize,
 }
 
-impl Limits {
+impl ProgramLimits {
     /// The ceiling on [`max_depth`](Self::max_depth), whatever it is set to.
     pub const HARD_MAX_DEPTH: usize = 128;
 
@@ -34,7 +34,7 @@ impl Limits {
     }
 }
 
-impl Default for Limits {
+impl Default for ProgramLimits {
     fn default() -> Self {
         Self {
             max_source_bytes: 16 * 1024,

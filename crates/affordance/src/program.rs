@@ -7,7 +7,7 @@ use crate::geometry::{ImageSize, Rect, Region, algebra};
 use crate::instruction::Instr;
 use crate::labels::{LabelTable, Slot};
 use crate::language::{compiler, parser};
-use crate::limits::Limits;
+use crate::limits::ProgramLimits;
 use crate::outcome::{Outcome, UndefinedKind};
 use crate::scene::SceneState;
 use crate::scratch::{Layout, Scratch};
@@ -23,22 +23,22 @@ pub struct CompileContext<'a> {
     /// The camera image size: `workspace()` and the distance unit (its diagonal).
     pub image: ImageSize,
     /// The hard bounds.
-    pub limits: Limits,
+    pub limits: ProgramLimits,
 }
 
 impl<'a> CompileContext<'a> {
-    /// A context with the default [`Limits`].
+    /// A context with the default [`ProgramLimits`].
     pub fn new(labels: &'a LabelTable, target: &'a str, image: ImageSize) -> Self {
         Self {
             labels,
             target,
             image,
-            limits: Limits::default(),
+            limits: ProgramLimits::default(),
         }
     }
 
     /// The same context with other limits.
-    pub fn with_limits(self, limits: Limits) -> Self {
+    pub fn with_limits(self, limits: ProgramLimits) -> Self {
         Self { limits, ..self }
     }
 }
@@ -86,7 +86,7 @@ fn build(
     source: &str,
     labels: &LabelTable,
     image: ImageSize,
-    limits: &Limits,
+    limits: &ProgramLimits,
 ) -> Result<compiler::Compiled, CompileError> {
     if !image.is_valid() {
         return Err(context_error(format!(
@@ -116,7 +116,7 @@ pub fn check(
     source: &str,
     labels: &LabelTable,
     image: ImageSize,
-    limits: &Limits,
+    limits: &ProgramLimits,
 ) -> Result<(), CompileError> {
     build(source, labels, image, limits).map(|_| ())
 }

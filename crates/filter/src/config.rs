@@ -150,86 +150,86 @@ impl FilterConfig {
 
     /// Checks every setting for a filter over `n_subgoals` subgoals. The error names
     /// the first offending field and says what was expected.
-    pub fn validate(&self, n_subgoals: usize) -> Result<(), ConfigError> {
+    pub fn validate(&self, n_subgoals: usize) -> Result<(), FilterConfigError> {
         if n_subgoals == 0 {
-            return Err(ConfigError::new(
+            return Err(FilterConfigError::new(
                 ConfigField::Subgoals,
                 "at least one subgoal",
                 "0",
             ));
         }
         if !(1..=Self::MAX_PARTICLES).contains(&self.particles) {
-            return Err(ConfigError::new(
+            return Err(FilterConfigError::new(
                 ConfigField::Particles,
                 "an integer in 1..=10000",
                 self.particles,
             ));
         }
         if !(0.0..=1.0).contains(&self.alpha) {
-            return Err(ConfigError::new(
+            return Err(FilterConfigError::new(
                 ConfigField::Alpha,
                 "a number in [0, 1]",
                 self.alpha,
             ));
         }
         if !(self.beta.is_finite() && self.beta > 0.0) {
-            return Err(ConfigError::new(
+            return Err(FilterConfigError::new(
                 ConfigField::Beta,
                 "a finite number > 0",
                 self.beta,
             ));
         }
         if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
-            return Err(ConfigError::new(
+            return Err(FilterConfigError::new(
                 ConfigField::Epsilon,
                 "a finite number > 0",
                 self.epsilon,
             ));
         }
         if !(self.completion_threshold > 0.0 && self.completion_threshold < 1.0) {
-            return Err(ConfigError::new(
+            return Err(FilterConfigError::new(
                 ConfigField::CompletionThreshold,
                 "a number in (0, 1)",
                 self.completion_threshold,
             ));
         }
         if !(0.0..=0.5).contains(&self.switch_rate) {
-            return Err(ConfigError::new(
+            return Err(FilterConfigError::new(
                 ConfigField::SwitchRate,
                 "a number in [0, 0.5]",
                 self.switch_rate,
             ));
         }
         if !(0.0..=0.5).contains(&self.moving_switch_rate) {
-            return Err(ConfigError::new(
+            return Err(FilterConfigError::new(
                 ConfigField::MovingSwitchRate,
                 "a number in [0, 0.5]",
                 self.moving_switch_rate,
             ));
         }
         if !(self.motion_threshold.is_finite() && self.motion_threshold >= 0.0) {
-            return Err(ConfigError::new(
+            return Err(FilterConfigError::new(
                 ConfigField::MotionThreshold,
                 "a finite number >= 0",
                 self.motion_threshold,
             ));
         }
         if !(self.evidence_scale.is_finite() && self.evidence_scale > 0.0) {
-            return Err(ConfigError::new(
+            return Err(FilterConfigError::new(
                 ConfigField::EvidenceScale,
                 "a finite number > 0",
                 self.evidence_scale,
             ));
         }
         if !(self.outlier_rate > 0.0 && self.outlier_rate < 0.5) {
-            return Err(ConfigError::new(
+            return Err(FilterConfigError::new(
                 ConfigField::OutlierRate,
                 "a number in (0, 0.5)",
                 self.outlier_rate,
             ));
         }
         if !(0.0..0.5).contains(&self.initial_status_error) {
-            return Err(ConfigError::new(
+            return Err(FilterConfigError::new(
                 ConfigField::InitialStatusError,
                 "a number in [0, 0.5)",
                 self.initial_status_error,
@@ -237,7 +237,7 @@ impl FilterConfig {
         }
         if let Some(weights) = &self.subgoal_weights {
             if weights.len() != n_subgoals {
-                return Err(ConfigError::new(
+                return Err(FilterConfigError::new(
                     ConfigField::SubgoalWeights,
                     "one weight per subgoal",
                     format!("{} weights for {n_subgoals} subgoals", weights.len()),
@@ -248,7 +248,7 @@ impl FilterConfig {
                 .enumerate()
                 .find(|(_, w)| !(0.0..=Self::MAX_SUBGOAL_WEIGHT).contains(*w))
             {
-                return Err(ConfigError::new(
+                return Err(FilterConfigError::new(
                     ConfigField::SubgoalWeights,
                     "weights in [0, 1e6]",
                     format!("{w} at index {i}"),
@@ -307,7 +307,7 @@ impl Default for FilterConfig {
     }
 }
 
-/// The setting a [`ConfigError`] is about; `name()` is the field's name in the API.
+/// The setting a [`FilterConfigError`] is about; `name()` is the field's name in the API.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ConfigField {
     /// The list of subgoals (initial status, or the origins of a new plan).
@@ -356,13 +356,13 @@ impl fmt::Display for ConfigField {
 /// A setting out of range: which field, what was expected, what was given.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("invalid {field}: expected {expected}, got {actual}")]
-pub struct ConfigError {
+pub struct FilterConfigError {
     pub field: ConfigField,
     pub expected: &'static str,
     pub actual: String,
 }
 
-impl ConfigError {
+impl FilterConfigError {
     pub(crate) fn new(
         field: ConfigField,
         expected: &'static str,

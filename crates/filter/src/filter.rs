@@ -4,7 +4,7 @@ use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
 use crate::activity::EvidenceActivity;
-use crate::config::{ConfigError, ConfigField, FilterConfig, MotionModel, UnobservedMotion};
+use crate::config::{ConfigField, FilterConfig, FilterConfigError, MotionModel, UnobservedMotion};
 use crate::estimate::{column_mean, plain_mean, weighted_mean};
 use crate::likelihood::Likelihood;
 use crate::motion::{ConstantVelocityMotion, GaussianNoise, RegimeSwitch};
@@ -53,7 +53,7 @@ struct Switches {
 impl SubgoalFilter {
     /// A filter whose K particles all start at `h0` (`true` = satisfied) with zero
     /// velocity. `h_hat` is `h0` until the first update.
-    pub fn new(config: &FilterConfig, h0: &[bool]) -> Result<Self, ConfigError> {
+    pub fn new(config: &FilterConfig, h0: &[bool]) -> Result<Self, FilterConfigError> {
         config.validate(h0.len())?;
         let k = config.particles;
         let start: Vec<f32> = h0.iter().map(|&s| if s { 1.0 } else { 0.0 }).collect();
@@ -252,7 +252,7 @@ impl SubgoalFilter {
     /// Switches to a revised plan: new subgoal j takes its particle states and `h_hat`
     /// from old subgoal `i` ([`SubgoalOrigin::Keep`]) or starts fresh. The random
     /// stream and counters carry on. On error nothing changes.
-    pub fn remap(&mut self, origins: &[SubgoalOrigin]) -> Result<(), ConfigError> {
+    pub fn remap(&mut self, origins: &[SubgoalOrigin]) -> Result<(), FilterConfigError> {
         check_origins(origins, self.subgoals())?;
         let particles = self
             .particles
@@ -266,9 +266,12 @@ impl SubgoalFilter {
 }
 
 /// Checks that a revised plan has subgoals and keeps only existing ones.
-pub(crate) fn check_origins(origins: &[SubgoalOrigin], n_old: usize) -> Result<(), ConfigError> {
+pub(crate) fn check_origins(
+    origins: &[SubgoalOrigin],
+    n_old: usize,
+) -> Result<(), FilterConfigError> {
     if origins.is_empty() {
-        return Err(ConfigError::new(
+        return Err(FilterConfigError::new(
             ConfigField::Subgoals,
             "at least one subgoal",
             "0",
@@ -283,12 +286,12 @@ pub(crate) fn check_origins(origins: &[SubgoalOrigin], n_old: usize) -> Result<(
     Ok(())
 }
 
-fn origins_error(origins: &[SubgoalOrigin], n_old: usize) -> ConfigError {
+fn origins_error(origins: &[SubgoalOrigin], n_old: usize) -> FilterConfigError {
     let bad = origins.iter().find_map(|o| match o {
         SubgoalOrigin::Keep(i) if *i >= n_old => Some(*i),
         _ => None,
     });
-    ConfigError::new(
+    FilterConfigError::new(
         ConfigField::Subgoals,
         "kept subgoals to refer to existing subgoals",
         format!("index {} of {n_old} subgoals", bad.unwrap_or(n_old)),
@@ -299,7 +302,7 @@ fn origins_error(origins: &[SubgoalOrigin], n_old: usize) -> ConfigError {
 pub(crate) fn remap_values(
     origins: &[SubgoalOrigin],
     old: &[f64],
-) -> Result<Vec<f64>, ConfigError> {
+) -> Result<Vec<f64>, FilterConfigError> {
     origins
         .iter()
         .map(|o| {

@@ -61,7 +61,7 @@ pub mod tracker;
 
 pub use activity::EvidenceActivity;
 pub use config::{
-    ConfigError, ConfigField, FilterConfig, LikelihoodModel, MotionModel, RewardMode,
+    ConfigField, FilterConfig, FilterConfigError, LikelihoodModel, MotionModel, RewardMode,
     UnobservedMotion,
 };
 pub use decision::DecisionClock;

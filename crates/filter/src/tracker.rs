@@ -1,6 +1,6 @@
 //! One episode's subgoal tracking: the filter, the decision clock and the reward.
 
-use crate::config::{ConfigError, FilterConfig};
+use crate::config::{FilterConfig, FilterConfigError};
 use crate::decision::DecisionClock;
 use crate::filter::{SubgoalFilter, check_origins, remap_values};
 use crate::observation::{Observation, ObservationError};
@@ -57,7 +57,7 @@ pub struct TrackerCounters {
 
 impl EpisodeTracker {
     /// Validates `config` for `h0.len()` subgoals and starts the episode at `h0`.
-    pub fn new(config: FilterConfig, h0: &[bool]) -> Result<Self, ConfigError> {
+    pub fn new(config: FilterConfig, h0: &[bool]) -> Result<Self, FilterConfigError> {
         let filter = SubgoalFilter::new(&config, h0)?;
         let n = h0.len();
         let reward = RewardFunction::new(config.reward_mode, config.resolved_subgoal_weights(n));
@@ -165,7 +165,7 @@ impl EpisodeTracker {
         &mut self,
         origins: &[SubgoalOrigin],
         subgoal_weights: Option<Vec<f64>>,
-    ) -> Result<(), ConfigError> {
+    ) -> Result<(), FilterConfigError> {
         check_origins(origins, self.subgoals())?;
         let n = origins.len();
         let config = FilterConfig {

@@ -9,7 +9,8 @@ use std::process::ExitCode;
 
 use clap::{Args, Subcommand};
 use t2reward_affordance::{
-    CompileContext, ImageSize, LabelTable, Limits, Outcome, Rect, Region, SceneState, Scratch,
+    CompileContext, ImageSize, LabelTable, Outcome, ProgramLimits, Rect, Region, SceneState,
+    Scratch,
 };
 
 #[derive(Debug, Subcommand)]
@@ -88,7 +89,7 @@ pub fn run(command: AffordanceCommand) -> ExitCode {
 /// as /dev/zero must not be read whole.
 fn read(path: &Path) -> Result<String, String> {
     use std::io::Read as _;
-    let max = Limits::default().max_source_bytes;
+    let max = ProgramLimits::default().max_source_bytes;
     let fail = |e: std::io::Error| format!("{}: {e}", path.display());
     let file = std::fs::File::open(path).map_err(fail)?;
     let mut bytes = Vec::new();
@@ -115,7 +116,7 @@ pub fn check(args: &CheckArgs) -> Result<String, String> {
             .filter(|l| !l.is_empty()),
     )
     .map_err(|e| format!("--labels: {e}"))?;
-    t2reward_affordance::check(&source, &labels, args.image, &Limits::default())
+    t2reward_affordance::check(&source, &labels, args.image, &ProgramLimits::default())
         .map(|()| "ok\n".to_owned())
         .map_err(|e| format!("{}:{e}", args.file.display()))
 }

@@ -42,7 +42,7 @@ pub enum StartError {
     #[error("cannot build the reflection service: {0}")]
     Reflection(#[from] tonic_reflection::server::Error),
     #[error("VLM configuration: {0}")]
-    Vlm(#[from] t2reward_vlm::config::ConfigError),
+    Vlm(#[from] t2reward_vlm::config::VlmConfigError),
     #[error(transparent)]
     Auth(#[from] AuthError),
     #[error("TLS: {0}")]

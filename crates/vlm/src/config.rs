@@ -114,7 +114,7 @@ impl Default for VlmConfig {
 
 /// The configuration cannot make a backend.
 #[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
+pub enum VlmConfigError {
     #[error("the {backend} backend needs an API key in {API_KEY_ENV}")]
     MissingApiKey { backend: &'static str },
     #[error("the replay backend needs a cassette file (--vlm-cassette)")]

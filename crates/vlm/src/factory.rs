@@ -9,7 +9,7 @@ use crate::anthropic::AnthropicBackend;
 use crate::api_key::ApiKey;
 use crate::backend::VlmBackend;
 use crate::cassette::{RecordingBackend, ReplayBackend};
-use crate::config::{BackendKind, ConfigError, VlmConfig};
+use crate::config::{BackendKind, VlmConfig, VlmConfigError};
 use crate::http_transport::{HttpTransport, RetryPolicy};
 use crate::openai::OpenAiBackend;
 use crate::planner::SetupPlanner;
@@ -20,7 +20,7 @@ use crate::vlm_planner::{PipelineOptions, VlmPlanner};
 impl VlmConfig {
     /// The backend this config names, wrapped for recording when asked; `None` for
     /// `rules`, which is not a VLM. The API key comes from `T2REWARD_VLM_API_KEY`.
-    pub fn build_backend(&self) -> Result<Option<Arc<dyn VlmBackend>>, ConfigError> {
+    pub fn build_backend(&self) -> Result<Option<Arc<dyn VlmBackend>>, VlmConfigError> {
         self.build_backend_with_key(ApiKey::from_env())
     }
 
@@ -28,7 +28,7 @@ impl VlmConfig {
     pub fn build_backend_with_key(
         &self,
         api_key: Option<ApiKey>,
-    ) -> Result<Option<Arc<dyn VlmBackend>>, ConfigError> {
+    ) -> Result<Option<Arc<dyn VlmBackend>>, VlmConfigError> {
         let retry = RetryPolicy {
             retries: self.retries,
             base_delay: self.retry_base_delay,
@@ -36,17 +36,20 @@ impl VlmConfig {
         };
         let transport = |name| {
             HttpTransport::new(name, self.timeout, retry, self.concurrency, self.breaker)
-                .map_err(|err| ConfigError::Invalid(format!("HTTP client: {err}")))
+                .map_err(|err| VlmConfigError::Invalid(format!("HTTP client: {err}")))
         };
         let backend: Arc<dyn VlmBackend> = match self.backend {
             BackendKind::Rules => {
                 if self.record {
-                    return Err(ConfigError::RulesCannotRecord);
+                    return Err(VlmConfigError::RulesCannotRecord);
                 }
                 return Ok(None);
             }
             BackendKind::Replay => {
-                let path = self.cassette.clone().ok_or(ConfigError::MissingCassette)?;
+                let path = self
+                    .cassette
+                    .clone()
+                    .ok_or(VlmConfigError::MissingCassette)?;
                 let model = self.model.clone().unwrap_or_default();
                 return Ok(Some(Arc::new(ReplayBackend::load(path, &model)?)));
             }
@@ -62,10 +65,10 @@ impl VlmConfig {
                     api_key.as_ref(),
                     transport("openai")?,
                 )
-                .map_err(ConfigError::Invalid)?,
+                .map_err(VlmConfigError::Invalid)?,
             ),
             BackendKind::Anthropic => {
-                let key = api_key.ok_or(ConfigError::MissingApiKey {
+                let key = api_key.ok_or(VlmConfigError::MissingApiKey {
                     backend: "anthropic",
                 })?;
                 Arc::new(
@@ -80,7 +83,7 @@ impl VlmConfig {
                         &key,
                         transport("anthropic")?,
                     )
-                    .map_err(ConfigError::Invalid)?,
+                    .map_err(VlmConfigError::Invalid)?,
                 )
             }
         };
@@ -90,12 +93,12 @@ impl VlmConfig {
         let path = self
             .cassette
             .clone()
-            .ok_or(ConfigError::RecordWithoutCassette)?;
+            .ok_or(VlmConfigError::RecordWithoutCassette)?;
         Ok(Some(Arc::new(RecordingBackend::open(backend, path)?)))
     }
 
     /// The prompt templates: built in, overridden from `prompt_dir` when set.
-    pub fn prompts(&self) -> Result<PromptSet, ConfigError> {
+    pub fn prompts(&self) -> Result<PromptSet, VlmConfigError> {
         Ok(match &self.prompt_dir {
             Some(dir) => PromptSet::with_overrides(dir)?,
             None => PromptSet::embedded()?,
@@ -104,7 +107,7 @@ impl VlmConfig {
 
     /// The planner this config names: the VLM pipeline over the backend, or the rules
     /// planner.
-    pub fn build_planner(&self) -> Result<Arc<dyn SetupPlanner>, ConfigError> {
+    pub fn build_planner(&self) -> Result<Arc<dyn SetupPlanner>, VlmConfigError> {
         self.build_planner_with_key(ApiKey::from_env())
     }
 
@@ -112,7 +115,7 @@ impl VlmConfig {
     pub fn build_planner_with_key(
         &self,
         api_key: Option<ApiKey>,
-    ) -> Result<Arc<dyn SetupPlanner>, ConfigError> {
+    ) -> Result<Arc<dyn SetupPlanner>, VlmConfigError> {
         match self.build_backend_with_key(api_key)? {
             None => Ok(Arc::new(RulesPlanner::new())),
             Some(backend) => Ok(Arc::new(VlmPlanner::new(
@@ -165,7 +168,7 @@ mod tests {
         };
         assert!(matches!(
             replay.build_backend(),
-            Err(ConfigError::MissingCassette)
+            Err(VlmConfigError::MissingCassette)
         ));
         let record = VlmConfig {
             backend: BackendKind::Openai,
@@ -174,7 +177,7 @@ mod tests {
         };
         assert!(matches!(
             record.build_backend(),
-            Err(ConfigError::RecordWithoutCassette)
+            Err(VlmConfigError::RecordWithoutCassette)
         ));
     }
 }

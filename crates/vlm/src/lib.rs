@@ -72,7 +72,7 @@ pub use api_key::{API_KEY_ENV, ApiKey};
 pub use backend::VlmBackend;
 pub use cassette::{RecordingBackend, ReplayBackend};
 pub use circuit_breaker::{BreakerConfig, BreakerState};
-pub use config::{BackendKind, ConfigError, VlmConfig, VqaMode};
+pub use config::{BackendKind, VlmConfig, VlmConfigError, VqaMode};
 pub use error::{ErrorKind, SetupError, VlmError};
 pub use openai::OpenAiBackend;
 pub use plan::{Plan, PlanLimits, PlanOverrides, Subgoal, SubgoalSpec};

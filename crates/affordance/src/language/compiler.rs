@@ -10,7 +10,7 @@ use super::types::Ty;
 use crate::error::{CompileErrorKind as Kind, Diag};
 use crate::instruction::{Arith, BoxAttr, Instr, SetOp};
 use crate::labels::LabelTable;
-use crate::limits::Limits;
+use crate::limits::ProgramLimits;
 use crate::scratch::Layout;
 
 /// Which box table a subscript reads.
@@ -150,7 +150,7 @@ pub(crate) fn compile_ast(
     src: &str,
     ast: &Ast,
     labels: &LabelTable,
-    limits: &Limits,
+    limits: &ProgramLimits,
 ) -> Result<Compiled, Diag> {
     let mut satisfied_fn = None;
     let mut unsatisfied_fn = None;

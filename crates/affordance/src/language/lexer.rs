@@ -221,7 +221,7 @@ pub(crate) fn tokenize(source: &str) -> Result<Vec<Token>, Diag> {
 }
 
 fn offset(i: usize) -> u32 {
-    // Sources are bounded by `Limits::max_source_bytes` long before this matters.
+    // Sources are bounded by `ProgramLimits::max_source_bytes` long before this matters.
     u32::try_from(i).unwrap_or(u32::MAX)
 }
 

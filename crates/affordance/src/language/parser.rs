@@ -14,7 +14,7 @@ use super::ast::{
 use super::builtins;
 use super::lexer::{Tok, Token, tokenize};
 use crate::error::{CompileErrorKind as Kind, Diag};
-use crate::limits::Limits;
+use crate::limits::ProgramLimits;
 
 const BP_TERNARY: u8 = 1;
 const BP_OR: u8 = 2;
@@ -94,7 +94,7 @@ struct Parser<'s> {
 }
 
 /// Parses `source` (already checked against `max_source_bytes`).
-pub(crate) fn parse(source: &str, limits: &Limits) -> Result<Ast, Diag> {
+pub(crate) fn parse(source: &str, limits: &ProgramLimits) -> Result<Ast, Diag> {
     let toks = tokenize(source)?;
     let mut p = Parser {
         src: source,
@@ -878,7 +878,7 @@ mod tests {
     use super::*;
 
     fn parse_ok(src: &str) -> Ast {
-        parse(src, &Limits::default()).unwrap()
+        parse(src, &ProgramLimits::default()).unwrap()
     }
 
     fn body_expr(ast: &Ast) -> ExprId {
@@ -1005,9 +1005,9 @@ mod tests {
 
     #[test]
     fn heights_count_chains_and_the_bound_holds() {
-        let limits = Limits {
+        let limits = ProgramLimits {
             max_depth: 4,
-            ..Limits::default()
+            ..ProgramLimits::default()
         };
         let ok = "def satisfied(boxes):\n    return 1 + 1 + 1\n";
         assert!(parse(ok, &limits).is_ok());
@@ -1018,9 +1018,9 @@ mod tests {
         assert_eq!(parse(attrs, &limits).unwrap_err().kind, Kind::Limit);
         let parens = "def satisfied(boxes):\n    return ((((((1))))))\n";
         assert_eq!(parse(parens, &limits).unwrap_err().kind, Kind::Limit);
-        let nodes = Limits {
+        let nodes = ProgramLimits {
             max_nodes: 3,
-            ..Limits::default()
+            ..ProgramLimits::default()
         };
         assert_eq!(parse(ok, &nodes).unwrap_err().kind, Kind::Limit);
     }

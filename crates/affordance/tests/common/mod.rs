@@ -2,8 +2,8 @@
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use t2reward_affordance::{
-    AffordanceProgram, CompileContext, CompileError, Evaluation, ImageSize, LabelTable, Limits,
-    Outcome, Rect, Region, SceneState, Scratch, compile,
+    AffordanceProgram, CompileContext, CompileError, Evaluation, ImageSize, LabelTable, Outcome,
+    ProgramLimits, Rect, Region, SceneState, Scratch, compile,
 };
 
 pub const IMAGE: ImageSize = ImageSize::new(640, 480);
@@ -22,7 +22,7 @@ pub struct Fixture {
     pub labels: LabelTable,
     pub scene: SceneState,
     pub scratch: Scratch,
-    pub limits: Limits,
+    pub limits: ProgramLimits,
 }
 
 impl Fixture {
@@ -33,7 +33,7 @@ impl Fixture {
             labels,
             scene,
             scratch: Scratch::new(),
-            limits: Limits::default(),
+            limits: ProgramLimits::default(),
         }
     }
 

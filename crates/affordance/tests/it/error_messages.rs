@@ -5,8 +5,8 @@ use crate::common;
 
 use common::{Fixture, IMAGE};
 use t2reward_affordance::{
-    CompileContext, CompileError, CompileErrorKind as Kind, ImageSize, LabelTable, Limits, check,
-    compile,
+    CompileContext, CompileError, CompileErrorKind as Kind, ImageSize, LabelTable, ProgramLimits,
+    check, compile,
 };
 
 fn error(src: &str) -> CompileError {
@@ -591,12 +591,12 @@ fn context_errors() {
     .unwrap_err();
     assert_eq!(e.kind, Kind::Context);
     // `check` needs no target.
-    assert!(check(src, &labels, IMAGE, &Limits::default()).is_ok());
+    assert!(check(src, &labels, IMAGE, &ProgramLimits::default()).is_ok());
     let e = check(
         &body("    return boxes['x']"),
         &labels,
         IMAGE,
-        &Limits::default(),
+        &ProgramLimits::default(),
     )
     .unwrap_err();
     assert_eq!(e.kind, Kind::UnknownLabel);

@@ -3,7 +3,9 @@
 use crate::common;
 
 use common::{Fixture, close, rect};
-use t2reward_affordance::{Limits, Outcome, Point, Rect, SceneState, Scratch, UndefinedKind};
+use t2reward_affordance::{
+    Outcome, Point, ProgramLimits, Rect, SceneState, Scratch, UndefinedKind,
+};
 
 /// The bowl: 100 x 60, centre (150, 230). The cube sits at its centre.
 const BOWL: (f64, f64, f64, f64) = (100.0, 200.0, 200.0, 260.0);
@@ -418,9 +420,9 @@ fn undefined_values_are_reported_by_kind() {
         Outcome::Undefined(UndefinedKind::SceneMismatch)
     );
 
-    f.limits = Limits {
+    f.limits = ProgramLimits {
         max_region_rects: 3,
-        ..Limits::default()
+        ..ProgramLimits::default()
     };
     let p = f.compile(
         "def satisfied(boxes):\n    return workspace() - boxes['red bowl']\n",

@@ -8,16 +8,16 @@ use crate::common;
 
 use common::Fixture;
 use t2reward_affordance::{
-    CompileError, CompileErrorKind, Limits, Outcome, Scratch, UndefinedKind,
+    CompileError, CompileErrorKind, Outcome, ProgramLimits, Scratch, UndefinedKind,
 };
 
 /// Compiles on a thread with a 512 KiB stack, a quarter of a test thread's default; an
 /// unoptimised build needs most of it at the default depth bound.
-fn compile_on_small_stack(src: String, limits: Limits) -> Result<(), CompileError> {
+fn compile_on_small_stack(src: String, limits: ProgramLimits) -> Result<(), CompileError> {
     compile_on_stack(512, src, limits)
 }
 
-fn compile_on_stack(kib: usize, src: String, limits: Limits) -> Result<(), CompileError> {
+fn compile_on_stack(kib: usize, src: String, limits: ProgramLimits) -> Result<(), CompileError> {
     std::thread::Builder::new()
         .stack_size(kib * 1024)
         .spawn(move || {
@@ -30,10 +30,10 @@ fn compile_on_stack(kib: usize, src: String, limits: Limits) -> Result<(), Compi
         .expect("compiling must not crash the thread")
 }
 
-fn roomy() -> Limits {
-    Limits {
+fn roomy() -> ProgramLimits {
+    ProgramLimits {
         max_source_bytes: 4 << 20,
-        ..Limits::default()
+        ..ProgramLimits::default()
     }
 }
 
@@ -57,12 +57,15 @@ fn repeat(s: &str, n: usize) -> String {
 fn long_sources_are_refused_before_parsing() {
     let mega = program(&format!("1{}", repeat("+1", 600_000)));
     assert!(mega.len() > 1 << 20);
-    let e = compile_on_small_stack(mega, Limits::default()).unwrap_err();
+    let e = compile_on_small_stack(mega, ProgramLimits::default()).unwrap_err();
     assert_eq!((e.kind, e.line, e.column), (CompileErrorKind::Limit, 1, 1));
     assert!(e.message.contains("program too long"), "{e}");
     // A megabyte of comments is still too long.
-    let e = compile_on_small_stack(format!("# {}\n", "x".repeat(1 << 20)), Limits::default())
-        .unwrap_err();
+    let e = compile_on_small_stack(
+        format!("# {}\n", "x".repeat(1 << 20)),
+        ProgramLimits::default(),
+    )
+    .unwrap_err();
     assert_eq!(e.kind, CompileErrorKind::Limit);
 }
 
@@ -76,7 +79,7 @@ fn a_hundred_thousand_term_sum() {
     // Under the default limits it is simply too long.
     let e = compile_on_small_stack(
         program(&format!("1{}", repeat("+1", 100_000))),
-        Limits::default(),
+        ProgramLimits::default(),
     );
     assert_eq!(e.unwrap_err().kind, CompileErrorKind::Limit);
 }
@@ -146,8 +149,8 @@ fn deeply_nested_calls_and_prefix_operators() {
 fn the_deepest_accepted_program_compiles_and_runs_on_the_small_stack() {
     // `abs(` nested 63 times under the assignment is 64 levels deep: the bound.
     let deepest = |n: usize| program(&format!("{}-1{}", repeat("abs(", n), repeat(")", n)));
-    assert!(compile_on_small_stack(deepest(62), Limits::default()).is_ok());
-    let e = compile_on_small_stack(deepest(63), Limits::default()).unwrap_err();
+    assert!(compile_on_small_stack(deepest(62), ProgramLimits::default()).is_ok());
+    let e = compile_on_small_stack(deepest(63), ProgramLimits::default()).unwrap_err();
     assert_eq!(e.kind, CompileErrorKind::Limit, "{e}");
     let region = format!(
         "{}boxes[\"red bowl\"]{}",
@@ -190,7 +193,7 @@ fn wide_programs_hit_the_node_bound() {
 
 #[test]
 fn depth_above_the_hard_ceiling_is_capped() {
-    let limits = Limits {
+    let limits = ProgramLimits {
         max_depth: usize::MAX,
         ..roomy()
     };
@@ -202,7 +205,10 @@ fn depth_above_the_hard_ceiling_is_capped() {
     )
     .unwrap_err();
     assert_eq!(e.kind, CompileErrorKind::Limit);
-    assert!(e.column <= 12 + Limits::HARD_MAX_DEPTH as u32 + 1, "{e}");
+    assert!(
+        e.column <= 12 + ProgramLimits::HARD_MAX_DEPTH as u32 + 1,
+        "{e}"
+    );
 }
 
 #[test]
@@ -243,7 +249,7 @@ fn region_blow_ups_stop_at_the_rectangle_cap() {
     assert_eq!(f.eval(&grid), Outcome::Undefined(UndefinedKind::RectCap));
     // Memory stays bounded by the limits whatever the program asks for.
     let scratch = Scratch::for_programs([&diff, &grid]);
-    let l = Limits::default();
+    let l = ProgramLimits::default();
     assert!(
         scratch.size_bytes()
             <= (l.max_evaluation_rects + 2 * l.max_region_rects) * 32 + 64 * l.max_nodes * 32
@@ -253,10 +259,10 @@ fn region_blow_ups_stop_at_the_rectangle_cap() {
 #[test]
 fn huge_configured_caps_do_not_size_the_scratch() {
     let mut f = Fixture::new(&["red cube", "red bowl"]);
-    f.limits = Limits {
+    f.limits = ProgramLimits {
         max_region_rects: usize::MAX,
         max_evaluation_rects: usize::MAX,
-        ..Limits::default()
+        ..ProgramLimits::default()
     };
     let p = f.compile(
         "def satisfied(boxes):\n    return workspace() - boxes['red bowl']\n",

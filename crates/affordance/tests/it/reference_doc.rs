@@ -5,7 +5,7 @@
 use crate::common;
 
 use common::Fixture;
-use t2reward_affordance::{Limits, builtin_signatures};
+use t2reward_affordance::{ProgramLimits, builtin_signatures};
 
 pub fn reference() -> String {
     t2reward_affordance::LANGUAGE_REFERENCE.to_owned()
@@ -57,7 +57,7 @@ fn every_builtin_is_documented_with_its_signature() {
 #[test]
 fn documented_limits_are_the_defaults() {
     let doc = reference();
-    let l = Limits::default();
+    let l = ProgramLimits::default();
     for (name, value) in [
         ("max_source_bytes", l.max_source_bytes),
         ("max_depth", l.max_depth),

@@ -3,7 +3,7 @@
 
 use std::fmt;
 
-use t2reward_filter::{ConfigError as FilterConfigError, ConfigField};
+use t2reward_filter::{ConfigField, FilterConfigError};
 use t2reward_vlm::error::SetupError;
 
 /// The most characters of a client's value that a message repeats: enough to recognise

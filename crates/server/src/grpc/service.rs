@@ -43,7 +43,7 @@ pub struct AppState {
 }
 
 impl AppState {
-    pub fn new(config: &Config) -> Result<Self, t2reward_vlm::config::ConfigError> {
+    pub fn new(config: &Config) -> Result<Self, t2reward_vlm::config::VlmConfigError> {
         // Install the recorder before anything records.
         let _ = metrics::handle();
         Ok(Self {

@@ -6,7 +6,7 @@ use crate::common;
 use common::scene;
 use t2reward_fake_vlm::{ANTHROPIC_KEY, FakeStage, FakeVlm, MODEL};
 use t2reward_vlm::api_key::ApiKey;
-use t2reward_vlm::config::{BackendKind, ConfigError, VlmConfig};
+use t2reward_vlm::config::{BackendKind, VlmConfig, VlmConfigError};
 
 fn config(url: &str) -> VlmConfig {
     VlmConfig {
@@ -60,6 +60,6 @@ fn anthropic_needs_a_key() {
     let err = config("http://127.0.0.1:1")
         .build_planner_with_key(None)
         .unwrap_err();
-    assert!(matches!(err, ConfigError::MissingApiKey { .. }), "{err}");
+    assert!(matches!(err, VlmConfigError::MissingApiKey { .. }), "{err}");
     assert!(err.to_string().contains("T2REWARD_VLM_API_KEY"));
 }
