@@ -2,32 +2,48 @@
 //! it is deployed (through `T2REWARD_*` variables): each test reproduces one way a
 //! client could learn, bloat or bypass something, and asserts that it no longer can.
 
-use std::process::Stdio;
 use std::time::Duration;
 
 use t2reward_proto::v1 as pb;
 use t2reward_proto::v1::reward_service_client::RewardServiceClient;
 use tonic::Code;
+use tonic::transport::Channel;
 
 use crate::auth_tokens::with_token;
-use crate::common;
-use crate::common::Served as _;
-use crate::common::served_binary::ServedBinary;
+use crate::common::served_binary::{self, ServedBinary};
+use crate::common::{self, Served as _, assert_status, assert_status_starts, error_kind};
 
 const BINARY: &str = env!("CARGO_BIN_EXE_t2reward");
 
 /// The longest status message a client should ever see for one bad value.
 const SHORT_MESSAGE: usize = 512;
 
+/// The status OpenEpisode of `request` is refused with, checked to be `code` and to
+/// start with `prefix`.
+async fn refused(
+    client: &mut RewardServiceClient<Channel>,
+    request: pb::OpenEpisodeRequest,
+    code: Code,
+    prefix: &str,
+) -> tonic::Status {
+    let status = client.open_episode(request).await.unwrap_err();
+    assert_status_starts(&status, code, prefix);
+    status
+}
+
+/// Asserts that `status` is short enough to send, whatever the client sent.
+fn assert_short(status: &tonic::Status) {
+    let length = status.message().len();
+    assert!(length < SHORT_MESSAGE, "a {length}-byte message");
+}
+
 #[tokio::test]
 async fn tokens_from_the_environment_guard_the_api() {
     let server = ServedBinary::start(BINARY, &[("T2REWARD_AUTH__TOKENS", r#"["actor-a"]"#)]).await;
     let channel = common::channel(&server).await;
-    let status = RewardServiceClient::new(channel.clone())
-        .open_episode(common::inside_episode(1))
-        .await
-        .unwrap_err();
-    assert_eq!(status.code(), Code::Unauthenticated, "{status:?}");
+    let mut anonymous = RewardServiceClient::new(channel.clone());
+    let request = common::inside_episode(1);
+    refused(&mut anonymous, request, Code::Unauthenticated, "").await;
     with_token(channel, "actor-a")
         .open_episode(common::inside_episode(1))
         .await
@@ -36,25 +52,50 @@ async fn tokens_from_the_environment_guard_the_api() {
 }
 
 #[tokio::test]
-async fn tls_files_that_are_not_there_stop_the_start() {
-    let stderr = serve_fails(&[
-        ("T2REWARD_TLS__CERT", "/nonexistent/t2reward-cert.pem"),
-        ("T2REWARD_TLS__KEY", "/nonexistent/t2reward-key.pem"),
-    ])
-    .await;
-    assert!(
-        stderr.contains("/nonexistent/t2reward-cert.pem"),
-        "the error names the file: {stderr}"
-    );
+async fn settings_that_cannot_be_applied_stop_the_start() {
+    let cases: &[(&[(&str, &str)], &str)] = &[
+        (
+            &[
+                ("T2REWARD_TLS__CERT", "/nonexistent/t2reward-cert.pem"),
+                ("T2REWARD_TLS__KEY", "/nonexistent/t2reward-key.pem"),
+            ],
+            "/nonexistent/t2reward-cert.pem",
+        ),
+        (
+            &[("T2REWARD_AUTH__TOKEN_FILE", "/nonexistent/t2reward-tokens")],
+            "auth.token_file /nonexistent/t2reward-tokens",
+        ),
+        (
+            &[("T2REWARD_EPISODES__SWEEP_INTERVAL", "1ns")],
+            "episodes.sweep_interval: must be at least 100ms, got 1ns",
+        ),
+        (
+            &[
+                ("T2REWARD_SHUTDOWN__GRACE_PERIOD", "30s"),
+                ("T2REWARD_SHUTDOWN__DRAIN_TIMEOUT", "6s"),
+            ],
+            "shutdown.grace_period: must not be longer than shutdown.drain_timeout",
+        ),
+    ];
+    let args = [
+        "serve",
+        "--grpc-addr",
+        "127.0.0.1:0",
+        "--metrics-addr",
+        "127.0.0.1:0",
+    ];
+    for (env, says) in cases {
+        let output = served_binary::run_to_exit(BINARY, &args, env).await;
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success(), "{env:?} started");
+        assert!(stderr.contains(says), "{env:?}: {says:?} not in {stderr}");
+    }
 }
 
 #[tokio::test]
 async fn a_foreign_token_learns_nothing_of_a_closed_episode() {
-    let server = ServedBinary::start(
-        BINARY,
-        &[("T2REWARD_AUTH__TOKENS", r#"["actor-a", "actor-b"]"#)],
-    )
-    .await;
+    let tokens = [("T2REWARD_AUTH__TOKENS", r#"["actor-a", "actor-b"]"#)];
+    let server = ServedBinary::start(BINARY, &tokens).await;
     let channel = common::channel(&server).await;
     let mut a = with_token(channel.clone(), "actor-a");
     let mut b = with_token(channel, "actor-b");
@@ -64,34 +105,22 @@ async fn a_foreign_token_learns_nothing_of_a_closed_episode() {
         .unwrap()
         .into_inner()
         .episode_id;
-    a.close_episode(pb::CloseEpisodeRequest {
-        episode_id: id.clone(),
-    })
-    .await
-    .unwrap();
-    let get = |episode_id: String| pb::GetEpisodeRequest {
-        episode_id,
-        include_trace: false,
-    };
+    a.close_episode(common::close_request(&id)).await.unwrap();
 
-    let owner = a.get_episode(get(id.clone())).await.unwrap_err();
-    assert_eq!(owner.code(), Code::NotFound);
-    assert!(owner.message().contains("closed"), "{}", owner.message());
+    let owner = a.get_episode(common::get_request(&id)).await.unwrap_err();
+    assert_status(&owner, Code::NotFound, "it was closed");
 
     // Another token gets exactly what an id nobody ever opened gets.
     let unknown_id = "0123456789abcdef0123456789abcdef";
-    let foreign = b.get_episode(get(id.clone())).await.unwrap_err();
-    let unknown = b.get_episode(get(unknown_id.into())).await.unwrap_err();
+    let foreign = b.get_episode(common::get_request(&id)).await.unwrap_err();
+    let unknown = b.get_episode(common::get_request(unknown_id)).await;
+    let unknown = unknown.unwrap_err();
     assert_eq!(foreign.code(), Code::NotFound);
     assert_eq!(
         foreign.message().replace(&id, "ID"),
         unknown.message().replace(unknown_id, "ID")
     );
-    assert_eq!(
-        foreign.metadata().get("t2reward-error"),
-        unknown.metadata().get("t2reward-error"),
-        "the same kind"
-    );
+    assert_eq!(error_kind(&foreign), error_kind(&unknown));
     server.stop().await;
 }
 
@@ -101,70 +130,26 @@ async fn huge_values_are_not_echoed_whole() {
     let mut client = common::client(&server).await;
     let huge = "x".repeat(1 << 20);
 
-    let status = client
-        .get_episode(pb::GetEpisodeRequest {
-            episode_id: huge.clone(),
-            include_trace: false,
-        })
-        .await
-        .unwrap_err();
-    assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
-    assert!(
-        status.message().contains("episode_id"),
-        "{}",
-        status.message()
-    );
-    assert!(
-        status.message().len() < SHORT_MESSAGE,
-        "{}",
-        status.message().len()
-    );
+    let status = client.get_episode(common::get_request(&huge)).await;
+    let status = status.unwrap_err();
+    assert_status_starts(&status, Code::InvalidArgument, "episode_id: expected");
+    assert_short(&status);
 
     let mut request = common::inside_episode(3);
     request.labels.insert(huge, "v".into());
-    let status = client.open_episode(request).await.unwrap_err();
-    assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
-    assert!(
-        status.message().starts_with("labels[\"xxx"),
-        "{}",
-        &status.message()[..80]
-    );
-    assert!(
-        status.message().len() < SHORT_MESSAGE,
-        "{}",
-        status.message().len()
-    );
+    let status = refused(&mut client, request, Code::InvalidArgument, "labels[\"xxx").await;
+    assert_short(&status);
 
     let mut request = common::inside_episode(4);
     request.vlm_backend = "y".repeat(1 << 20);
-    let status = client.open_episode(request).await.unwrap_err();
-    assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
-    assert!(
-        status.message().len() < SHORT_MESSAGE,
-        "{}",
-        status.message().len()
-    );
-    assert!(
-        status.message().ends_with("this server has \"rules\""),
-        "each backend is named once: {}",
-        status.message()
-    );
-    server.stop().await;
-}
+    let status = refused(&mut client, request, Code::InvalidArgument, "vlm_backend").await;
+    assert_short(&status);
+    let says = "this server has \"rules\"";
+    assert!(status.message().ends_with(says), "{}", status.message());
 
-#[tokio::test]
-async fn an_undecodable_image_says_image_once() {
-    let server = ServedBinary::start(BINARY, &[]).await;
-    let mut client = common::client(&server).await;
     let mut request = common::inside_episode(5);
     request.image = b"not an image at all".to_vec();
-    let status = client.open_episode(request).await.unwrap_err();
-    assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
-    assert!(
-        status.message().starts_with("image: "),
-        "{}",
-        status.message()
-    );
+    let status = refused(&mut client, request, Code::InvalidArgument, "image: ").await;
     assert!(
         !status.message().contains("image: image:"),
         "{}",
@@ -177,6 +162,7 @@ async fn an_undecodable_image_says_image_once() {
 async fn absurd_sizes_and_weights_are_refused() {
     let server = ServedBinary::start(BINARY, &[]).await;
     let mut client = common::client(&server).await;
+    let invalid = Code::InvalidArgument;
 
     // No image, only a declared size: it is held to the pixel limit all the same.
     let mut request = common::inside_episode(6);
@@ -184,40 +170,24 @@ async fn absurd_sizes_and_weights_are_refused() {
         width: u32::MAX,
         height: u32::MAX,
     });
-    let status = client.open_episode(request).await.unwrap_err();
-    assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
-    assert!(
-        status
-            .message()
-            .starts_with("image_size: is 4294967295x4294967295"),
-        "{}",
-        status.message()
-    );
+    refused(
+        &mut client,
+        request,
+        invalid,
+        "image_size: is 4294967295x4294967295",
+    )
+    .await;
 
     // Weights this large would make every reward infinite.
     let mut request = common::inside_episode(7);
     request.filter.as_mut().unwrap().subgoal_weights = vec![1.7e308];
-    let status = client.open_episode(request).await.unwrap_err();
-    assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
-    assert!(
-        status
-            .message()
-            .starts_with("filter.subgoal_weights: expected weights in [0, 1e6]"),
-        "{}",
-        status.message()
-    );
+    let says = "filter.subgoal_weights: expected weights in [0, 1e6]";
+    refused(&mut client, request, invalid, says).await;
 
     let mut request = common::inside_episode(8);
     request.filter.as_mut().unwrap().trace_length = Some(100_000);
-    let status = client.open_episode(request).await.unwrap_err();
-    assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
-    assert!(
-        status
-            .message()
-            .starts_with("filter.trace_length: expected at most 10000 rows"),
-        "{}",
-        status.message()
-    );
+    let says = "filter.trace_length: expected at most 10000 rows";
+    refused(&mut client, request, invalid, says).await;
 
     let huge = "z".repeat(1 << 20);
     type Set = fn(&mut pb::SubgoalSpec, String);
@@ -233,69 +203,16 @@ async fn absurd_sizes_and_weights_are_refused() {
             &mut request.plan.as_mut().unwrap().subgoals[0],
             huge.clone(),
         );
-        let status = client.open_episode(request).await.unwrap_err();
-        assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
-        assert!(
-            status
-                .message()
-                .starts_with(&format!("{field}: is 1048576 bytes long")),
-            "{}",
-            status.message()
-        );
+        let says = format!("{field}: is 1048576 bytes long");
+        refused(&mut client, request, invalid, &says).await;
     }
     server.stop().await;
 }
 
-/// `t2reward serve` with `env` added; its exit status and stderr, once it has exited.
-async fn serve_fails(env: &[(&str, &str)]) -> String {
-    let output = tokio::process::Command::new(BINARY)
-        .args([
-            "serve",
-            "--grpc-addr",
-            "127.0.0.1:0",
-            "--metrics-addr",
-            "127.0.0.1:0",
-        ])
-        .envs(env.iter().copied())
-        .stdin(Stdio::null())
-        .kill_on_drop(true)
-        .output();
-    let output = tokio::time::timeout(Duration::from_secs(30), output)
-        .await
-        .expect("a server with settings it cannot apply must not start")
-        .unwrap();
-    assert!(!output.status.success(), "{output:?}");
-    String::from_utf8_lossy(&output.stderr).into_owned()
-}
-
-#[tokio::test]
-async fn settings_that_would_spin_or_outlast_the_drain_stop_the_start() {
-    let stderr = serve_fails(&[("T2REWARD_EPISODES__SWEEP_INTERVAL", "1ns")]).await;
-    assert!(
-        stderr.contains("episodes.sweep_interval: must be at least 100ms, got 1ns"),
-        "{stderr}"
-    );
-    let stderr = serve_fails(&[
-        ("T2REWARD_SHUTDOWN__GRACE_PERIOD", "30s"),
-        ("T2REWARD_SHUTDOWN__DRAIN_TIMEOUT", "6s"),
-    ])
-    .await;
-    assert!(
-        stderr.contains("shutdown.grace_period: must not be longer than shutdown.drain_timeout"),
-        "{stderr}"
-    );
-}
-
 #[tokio::test]
 async fn affordance_check_reads_no_further_than_a_program_may_be() {
-    let output = tokio::process::Command::new(BINARY)
-        .args(["affordance", "check", "/dev/zero", "--labels", "red cube"])
-        .kill_on_drop(true)
-        .output();
-    let output = tokio::time::timeout(Duration::from_secs(30), output)
-        .await
-        .expect("reading /dev/zero whole never ends")
-        .unwrap();
+    let args = ["affordance", "check", "/dev/zero", "--labels", "red cube"];
+    let output = served_binary::run_to_exit(BINARY, &args, &[]).await;
     assert!(!output.status.success(), "{output:?}");
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("longer than 16384 bytes"), "{stderr}");
@@ -303,22 +220,7 @@ async fn affordance_check_reads_no_further_than_a_program_may_be() {
 
 #[tokio::test]
 async fn a_task_cannot_forge_text_log_lines() {
-    use tokio::io::{AsyncBufReadExt, BufReader};
-    let mut child = tokio::process::Command::new(BINARY)
-        .args([
-            "serve",
-            "--grpc-addr",
-            "127.0.0.1:0",
-            "--metrics-addr",
-            "127.0.0.1:0",
-        ])
-        .args(["--log-format", "text"])
-        .env("NO_COLOR", "1")
-        .stderr(Stdio::piped())
-        .kill_on_drop(true)
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    let (_child, mut lines) = served_binary::spawn(BINARY, "text", &[]);
     let grpc_addr = loop {
         let line = lines.next_line().await.unwrap().expect("the server exited");
         if let Some(rest) = line.split("grpc_addr=").nth(1) {
@@ -332,10 +234,7 @@ async fn a_task_cannot_forge_text_log_lines() {
         .unwrap();
     let mut request = common::inside_episode(8);
     request.task = "Put the red cube in the red bowl\nERROR forged line \u{1b}[31mred".into();
-    RewardServiceClient::new(channel)
-        .open_episode(request)
-        .await
-        .unwrap();
+    common::open(&mut RewardServiceClient::new(channel), request).await;
     let opened = loop {
         let line = lines.next_line().await.unwrap().expect("the server exited");
         assert!(!line.starts_with("ERROR forged"), "a forged line: {line}");
@@ -351,12 +250,7 @@ async fn a_task_cannot_forge_text_log_lines() {
 async fn recheck_is_held_to_open_episodes_limits() {
     let server = ServedBinary::start(BINARY, &[]).await;
     let mut client = common::client(&server).await;
-    let id = client
-        .open_episode(common::inside_episode(9))
-        .await
-        .unwrap()
-        .into_inner()
-        .episode_id;
+    let id = common::open_inside(&mut client, 9).await;
     let recheck = |detections: Vec<pb::Detection>| pb::RecheckRequest {
         episode_id: id.clone(),
         image: common::png(640, 480),
@@ -368,25 +262,13 @@ async fn recheck_is_held_to_open_episodes_limits() {
         .map(|i| cube(format!("cube {}", i % 8)))
         .collect();
     let status = client.recheck(recheck(many)).await.unwrap_err();
-    assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
-    assert!(
-        status
-            .message()
-            .starts_with("detections: has 65536 entries, at most 256"),
-        "{}",
-        status.message()
-    );
+    let says = "detections: has 65536 entries, at most 256";
+    assert_status_starts(&status, Code::InvalidArgument, says);
 
     let distinct: Vec<pb::Detection> = (0..100).map(|i| cube(format!("object {i}"))).collect();
     let status = client.recheck(recheck(distinct)).await.unwrap_err();
-    assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
-    assert!(
-        status
-            .message()
-            .contains("100 distinct labels, more than the 64 objects"),
-        "{}",
-        status.message()
-    );
+    let says = "100 distinct labels, more than the 64 objects";
+    assert_status(&status, Code::InvalidArgument, says);
 
     // The episode is untouched and still answers.
     let state = common::episode_state(&mut client, &id).await;
@@ -406,51 +288,32 @@ async fn a_stream_ends_with_its_episode() {
     )
     .await;
     let mut client = common::client(&server).await;
-    let kind = |status: &tonic::Status| {
-        let value = status.metadata().get("t2reward-error").unwrap();
-        value.to_str().unwrap().to_owned()
-    };
     let wait = Duration::from_secs(20);
     // Twice as many as the server holds: a closed episode's stream does not keep it.
     let mut ended = Vec::new();
     for seed in 0..4 {
-        let id = client
-            .open_episode(common::inside_episode(seed))
-            .await
-            .unwrap()
-            .into_inner()
-            .episode_id;
+        let id = common::open_inside(&mut client, seed).await;
         let mut stream = common::FrameStream::open(&mut client, &id).await;
         stream.step().await;
-        client
-            .close_episode(pb::CloseEpisodeRequest { episode_id: id })
-            .await
-            .unwrap();
+        common::close_summary(&mut client, &id).await;
         let status = tokio::time::timeout(wait, stream.end())
             .await
             .expect("the stream ends with its episode, without another frame");
-        assert_eq!(status.code(), Code::NotFound, "{status:?}");
-        assert_eq!(kind(&status), "episode_closed");
+        assert_status(&status, Code::NotFound, "it was closed");
+        assert_eq!(error_kind(&status), Some("episode_closed"));
         ended.push(stream);
     }
-    let id = client
-        .open_episode(common::inside_episode(9))
-        .await
-        .unwrap()
-        .into_inner()
-        .episode_id;
+    let id = common::open_inside(&mut client, 9).await;
     let mut idle = common::FrameStream::open(&mut client, &id).await;
     idle.step().await;
     let status = tokio::time::timeout(wait, idle.end())
         .await
         .expect("an idle stream ends when its episode expires");
-    assert_eq!(status.code(), Code::NotFound, "{status:?}");
-    assert_eq!(kind(&status), "episode_expired");
+    assert_status(&status, Code::NotFound, "it was expired");
+    assert_eq!(error_kind(&status), Some("episode_expired"));
     let scrape = common::scrape(&server).await;
-    assert!(
-        scrape.lines().any(|l| l == "t2reward_episodes_active 0"),
-        "{scrape}"
-    );
+    let idle_gauge = "t2reward_episodes_active 0";
+    assert!(scrape.lines().any(|l| l == idle_gauge), "{scrape}");
     server.stop().await;
 }
 
@@ -527,28 +390,17 @@ async fn messages_that_cannot_be_decoded_get_the_clients_codes() {
     let channel = common::channel(&server).await;
 
     let status = raw_unary(channel.clone(), "GetEpisode", UNDECODABLE.to_vec()).await;
-    assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
-    assert_eq!(
-        status.metadata().get("t2reward-error").unwrap(),
-        "undecodable_message"
-    );
+    assert_status(&status, Code::InvalidArgument, "could not be decoded");
+    assert_eq!(error_kind(&status), Some("undecodable_message"));
 
     let status = raw_unary(channel.clone(), "OpenEpisode", vec![0; 4 << 20]).await;
-    assert_eq!(status.code(), Code::ResourceExhausted, "{status:?}");
-    assert_eq!(
-        status.metadata().get("t2reward-error").unwrap(),
-        "message_too_large"
-    );
+    assert_status(&status, Code::ResourceExhausted, "too large");
+    assert_eq!(error_kind(&status), Some("message_too_large"));
 
     // In a stream: after a good frame, bytes that are no frame end it with the client's
     // error, never with OK.
     let mut client = RewardServiceClient::new(channel.clone());
-    let id = client
-        .open_episode(common::inside_episode(10))
-        .await
-        .unwrap()
-        .into_inner()
-        .episode_id;
+    let id = common::open_inside(&mut client, 10).await;
     let good = pb::StreamFramesRequest {
         episode_id: id,
         frame: Some(common::moving_frame(0)),
@@ -577,6 +429,6 @@ async fn messages_that_cannot_be_decoded_get_the_clients_codes() {
             }
         }
     };
-    assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
+    assert_status(&status, Code::InvalidArgument, "could not be decoded");
     server.stop().await;
 }
