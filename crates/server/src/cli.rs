@@ -57,6 +57,12 @@ pub struct HealthArgs {
     /// The name to check the server's certificate against (default: the host of --addr).
     #[arg(long, value_name = "NAME")]
     pub tls_domain: Option<String>,
+    /// Client certificate (PEM) for a server that asks for one (`tls.client_ca`).
+    #[arg(long, value_name = "FILE", requires = "tls_key", requires = "tls_ca")]
+    pub tls_cert: Option<PathBuf>,
+    /// The client certificate's private key (PEM).
+    #[arg(long, value_name = "FILE", requires = "tls_cert")]
+    pub tls_key: Option<PathBuf>,
 }
 
 /// A humantime duration ("3s", "500ms") on the command line.

@@ -2,7 +2,7 @@
 
 use std::process::ExitCode;
 
-use tonic::transport::{Certificate, ClientTlsConfig, Endpoint};
+use tonic::transport::{Certificate, ClientTlsConfig, Endpoint, Identity};
 use tonic_health::pb::HealthCheckRequest;
 use tonic_health::pb::health_check_response::ServingStatus;
 use tonic_health::pb::health_client::HealthClient;
@@ -30,16 +30,18 @@ pub async fn check(args: HealthArgs) -> ExitCode {
         }
     };
     if let Some(ca) = &args.tls_ca {
-        let pem = match std::fs::read(ca) {
-            Ok(pem) => pem,
-            Err(error) => {
-                eprintln!("t2reward health: {}: {error}", ca.display());
-                return ExitCode::from(2);
-            }
+        let Some(pem) = read_pem(ca) else {
+            return ExitCode::from(2);
         };
         let mut tls = ClientTlsConfig::new().ca_certificate(Certificate::from_pem(pem));
         if let Some(domain) = &args.tls_domain {
             tls = tls.domain_name(domain.clone());
+        }
+        if let (Some(cert), Some(key)) = (&args.tls_cert, &args.tls_key) {
+            let (Some(cert), Some(key)) = (read_pem(cert), read_pem(key)) else {
+                return ExitCode::from(2);
+            };
+            tls = tls.identity(Identity::from_pem(cert, key));
         }
         endpoint = match endpoint.tls_config(tls) {
             Ok(endpoint) => endpoint,
@@ -52,7 +54,13 @@ pub async fn check(args: HealthArgs) -> ExitCode {
     let channel = match endpoint.connect().await {
         Ok(channel) => channel,
         Err(error) => {
-            eprintln!("t2reward health: cannot connect to {}: {error}", args.addr);
+            // tonic's own message is only "transport error"; the cause says whether the
+            // connection was refused, the name did not resolve or TLS failed.
+            eprintln!(
+                "t2reward health: cannot connect to {}: {}",
+                args.addr,
+                error_chain(&error)
+            );
             return ExitCode::FAILURE;
         }
     };
@@ -78,4 +86,27 @@ pub async fn check(args: HealthArgs) -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// The PEM file's bytes, or `None` after saying on stderr why it cannot be read.
+fn read_pem(path: &std::path::Path) -> Option<Vec<u8>> {
+    match std::fs::read(path) {
+        Ok(pem) => Some(pem),
+        Err(error) => {
+            eprintln!("t2reward health: {}: {error}", path.display());
+            None
+        }
+    }
+}
+
+/// `error` and its causes, outermost first.
+fn error_chain(error: &dyn std::error::Error) -> String {
+    let mut message = error.to_string();
+    let mut source = error.source();
+    while let Some(cause) = source {
+        message.push_str(": ");
+        message.push_str(&cause.to_string());
+        source = cause.source();
+    }
+    message
 }
