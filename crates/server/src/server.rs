@@ -269,8 +269,18 @@ fn tls_config(settings: &TlsSettings) -> Result<Option<ServerTlsConfig>, StartEr
     let (Some(cert), Some(key)) = (&settings.cert, &settings.key) else {
         return Ok(None);
     };
+    // rustls reports a bad PEM file without its name; a file with no PEM block at all
+    // (a path mix-up, a DER file) is caught here, where the name is known.
     let read = |path: &std::path::Path| {
-        std::fs::read(path).map_err(|e| StartError::Tls(format!("{}: {e}", path.display())))
+        let pem =
+            std::fs::read(path).map_err(|e| StartError::Tls(format!("{}: {e}", path.display())))?;
+        if !pem.windows(11).any(|w| w == b"-----BEGIN ") {
+            return Err(StartError::Tls(format!(
+                "{}: no PEM block (a line \"-----BEGIN ...\") in it",
+                path.display()
+            )));
+        }
+        Ok(pem)
     };
     let mut tls = ServerTlsConfig::new().identity(Identity::from_pem(read(cert)?, read(key)?));
     if let Some(ca) = &settings.client_ca {

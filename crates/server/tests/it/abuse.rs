@@ -84,12 +84,25 @@ async fn settings_that_cannot_be_applied_stop_the_start() {
         "--metrics-addr",
         "127.0.0.1:0",
     ];
+    let garbage = std::env::temp_dir().join(format!("t2reward-not-pem-{}", std::process::id()));
+    std::fs::write(&garbage, "not a certificate").unwrap();
+    let garbage = garbage.display().to_string();
+    let not_pem = [
+        ("T2REWARD_TLS__CERT", garbage.as_str()),
+        ("T2REWARD_TLS__KEY", &garbage),
+    ];
+    let not_pem_says = format!("{garbage}: no PEM block");
+    let cases = cases
+        .iter()
+        .copied()
+        .chain([(&not_pem[..], not_pem_says.as_str())]);
     for (env, says) in cases {
         let output = served_binary::run_to_exit(BINARY, &args, env).await;
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert!(!output.status.success(), "{env:?} started");
         assert!(stderr.contains(says), "{env:?}: {says:?} not in {stderr}");
     }
+    std::fs::remove_file(garbage).unwrap();
 }
 
 #[tokio::test]
