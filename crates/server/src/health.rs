@@ -57,9 +57,9 @@ pub async fn check(args: HealthArgs) -> ExitCode {
             // tonic's own message is only "transport error"; the cause says whether the
             // connection was refused, the name did not resolve or TLS failed.
             eprintln!(
-                "t2reward health: cannot connect to {}: {}",
+                "t2reward health: cannot connect to {}: {:#}",
                 args.addr,
-                error_chain(&error)
+                anyhow::Error::new(error)
             );
             return ExitCode::FAILURE;
         }
@@ -97,16 +97,4 @@ fn read_pem(path: &std::path::Path) -> Option<Vec<u8>> {
             None
         }
     }
-}
-
-/// `error` and its causes, outermost first.
-fn error_chain(error: &dyn std::error::Error) -> String {
-    let mut message = error.to_string();
-    let mut source = error.source();
-    while let Some(cause) = source {
-        message.push_str(": ");
-        message.push_str(&cause.to_string());
-        source = cause.source();
-    }
-    message
 }

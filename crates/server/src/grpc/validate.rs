@@ -310,6 +310,20 @@ fn request_labels(
     Ok(())
 }
 
+/// The list at `path`: at most `max_count` entries, each at most `max_bytes` long.
+fn strings(
+    path: FieldPath,
+    items: &[String],
+    max_count: usize,
+    max_bytes: usize,
+) -> Result<(), FieldError> {
+    count(path.clone(), items.len(), max_count)?;
+    for (i, item) in items.iter().enumerate() {
+        bytes(path.clone().index(i), item, max_bytes)?;
+    }
+    Ok(())
+}
+
 /// Bounds on what the client supplies, before any stage runs on it.
 fn overrides(
     overrides: Option<&pb::PlanOverrides>,
@@ -319,14 +333,13 @@ fn overrides(
         return Ok(());
     };
     let plan = || FieldPath::new("plan");
-    count(plan().field("objects"), o.objects.len(), limits.max_objects)?;
-    for (i, label) in o.objects.iter().enumerate() {
-        bytes(
-            plan().field("objects").index(i),
-            label,
-            limits.max_label_bytes,
-        )?;
-    }
+    let (labels, programs) = (limits.max_label_bytes, limits.max_affordance_bytes);
+    strings(
+        plan().field("objects"),
+        &o.objects,
+        limits.max_objects,
+        labels,
+    )?;
     count(
         plan().field("subgoals"),
         o.subgoals.len(),
@@ -336,41 +349,27 @@ fn overrides(
         let at = || plan().field("subgoals").index(i);
         // A subgoal's text is a sentence, like a task.
         bytes(at().field("text"), &subgoal.text, limits.max_task_bytes)?;
-        bytes(
-            at().field("target"),
-            &subgoal.target,
-            limits.max_label_bytes,
-        )?;
-        count(
+        bytes(at().field("target"), &subgoal.target, labels)?;
+        let references = &subgoal.references;
+        strings(
             at().field("references"),
-            subgoal.references.len(),
+            references,
             limits.max_objects,
+            labels,
         )?;
-        for (j, reference) in subgoal.references.iter().enumerate() {
-            bytes(
-                at().field("references").index(j),
-                reference,
-                limits.max_label_bytes,
-            )?;
-        }
     }
     count(
         plan().field("initial_status"),
         o.initial_status.len(),
         limits.max_subgoals,
     )?;
-    count(
+    let affordances = &o.affordances;
+    strings(
         plan().field("affordances"),
-        o.affordances.len(),
+        affordances,
         limits.max_subgoals,
+        programs,
     )?;
-    for (i, source) in o.affordances.iter().enumerate() {
-        bytes(
-            plan().field("affordances").index(i),
-            source,
-            limits.max_affordance_bytes,
-        )?;
-    }
     Ok(())
 }
 
