@@ -1,6 +1,8 @@
 //! Per-frame cost of the affordance programs: the four demo relations of the language
 //! reference (inside, on top of, left of, opened), each a satisfied/unsatisfied pair,
-//! evaluated together as one frame of a four-subgoal episode.
+//! evaluated together as one frame of a four-subgoal episode; and the costliest program
+//! of `fixtures/costly.py`, whose time over its worst-case cost calibrates the server's
+//! per-frame cost limit.
 
 #![allow(clippy::expect_used)]
 
@@ -83,6 +85,16 @@ fn bench_frame(c: &mut Criterion) {
         });
     }
     let image = ImageSize::new(640, 480);
+    let costly = compile(
+        include_str!("../fixtures/costly.py"),
+        &CompileContext::new(&labels, "red cube", image),
+    )
+    .expect("the costly fixture compiles");
+    let mut costly_scratch = Scratch::for_programs(std::slice::from_ref(&costly));
+    c.bench_function(
+        &format!("subgoal/costly ({} operations)", costly.worst_case_cost()),
+        |b| b.iter(|| black_box(costly.evaluate(black_box(&scene), &mut costly_scratch))),
+    );
     c.bench_function("compile/inside", |b| {
         let source = example("inside");
         b.iter(|| {

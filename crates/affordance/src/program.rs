@@ -56,6 +56,7 @@ pub struct AffordanceProgram {
     unsatisfied_given: bool,
     layout: Layout,
     slots_read: usize,
+    worst_case_cost: u64,
     target: Slot,
     image: ImageSize,
     workspace: Rect,
@@ -146,6 +147,7 @@ pub fn compile(
         unsatisfied_given: compiled.unsatisfied_given,
         layout: compiled.layout,
         slots_read: compiled.slots_read.max(target.index() + 1),
+        worst_case_cost: compiled.worst_case_cost,
         target,
         image: context.image,
         workspace: Rect::raw(0.0, 0.0, w, h),
@@ -172,6 +174,16 @@ impl AffordanceProgram {
     /// Number of compiled instructions (both functions together).
     pub fn instruction_count(&self) -> usize {
         self.code.len()
+    }
+
+    /// The most work one evaluation can take, in rectangle operations, from the static
+    /// rectangle bound of every region: a union or intersection compares every pair of
+    /// its operands' rectangles, a difference subtracts each rectangle from every piece,
+    /// a containment test reads its region, and any other instruction is one operation.
+    /// Jumps only go forward, so each instruction runs at most once. Hosts hold a plan's
+    /// per-frame cost to a budget with it before accepting the plan.
+    pub fn worst_case_cost(&self) -> u64 {
+        self.worst_case_cost
     }
 
     pub(crate) fn layout(&self) -> &Layout {

@@ -71,6 +71,8 @@ pub(crate) struct Compiled {
     pub(crate) layout: Layout,
     /// One more than the highest slot read.
     pub(crate) slots_read: usize,
+    /// Rectangle operations one evaluation takes at most.
+    pub(crate) worst_case_cost: u64,
 }
 
 const BOX_ATTRIBUTES: [&str; 7] = ["x1", "y1", "x2", "y2", "width", "height", "center"];
@@ -95,6 +97,9 @@ struct Compiler<'a> {
     region_bounds: Vec<usize>,
     /// Sum of the bounds of all region-producing instructions.
     arena: usize,
+    /// Rectangle operations the emitted instructions take at most (see
+    /// `AffordanceProgram::worst_case_cost`).
+    work: u64,
     region_cap: usize,
     slots_read: usize,
     /// `satisfied`'s result, once compiled, for `unsatisfied` to call.
@@ -200,6 +205,7 @@ pub(crate) fn compile_ast(
         },
         region_bounds: Vec::new(),
         arena: 0,
+        work: 0,
         region_cap: limits.max_region_rects,
         slots_read: 0,
         satisfied: None,
@@ -219,7 +225,15 @@ pub(crate) fn compile_ast(
     c.layout.arena = c.arena.min(limits.max_evaluation_rects);
     // No region outgrows the arena, so work buffers need be no larger.
     c.layout.region_cap = c.layout.region_cap.min(c.layout.arena);
+    // One operation per instruction besides the region work, and the two distances
+    // measured after the run.
+    let distances = (c.bound(satisfied) + c.bound(unsatisfied)) as u64;
+    let worst_case_cost = c
+        .work
+        .saturating_add(c.code.len() as u64)
+        .saturating_add(distances);
     Ok(Compiled {
+        worst_case_cost,
         code: c.code,
         satisfied,
         unsatisfied,
@@ -345,7 +359,20 @@ impl<'a> Compiler<'a> {
                 na.saturating_mul(4usize.saturating_pow(u32::try_from(nb).unwrap_or(u32::MAX)))
             }
         };
-        self.pure(Reg::Region(bound), |dst| Instr::SetOp { op, dst, a, b })
+        // Union and intersection compare every pair of rectangles; a difference
+        // subtracts each rectangle of `b` from every piece so far.
+        let cap = self.region_cap as u64;
+        let (na, nb) = ((na as u64).min(cap), (nb as u64).min(cap));
+        let work = match op {
+            SetOp::Union | SetOp::Intersection => na.saturating_mul(nb),
+            SetOp::Difference => nb.saturating_mul(cap),
+        };
+        let emitted = self.code.len();
+        let dst = self.pure(Reg::Region(bound), |dst| Instr::SetOp { op, dst, a, b });
+        if self.code.len() > emitted {
+            self.work = self.work.saturating_add(work);
+        }
+        dst
     }
 
     fn function(&mut self, f: &Function) -> Result<u32, Diag> {
@@ -809,7 +836,11 @@ impl<'a> Compiler<'a> {
                 let Val::Point(point) = arg(1) else {
                     return Val::Bool(Some(false), u32::MAX);
                 };
+                let emitted = self.code.len();
                 let dst = self.pure(Reg::Bool, |dst| Instr::Contains { dst, region, point });
+                if self.code.len() > emitted {
+                    self.work = self.work.saturating_add(self.bound(region) as u64);
+                }
                 Val::Bool(None, dst)
             }
         }

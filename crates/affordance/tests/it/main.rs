@@ -13,3 +13,4 @@ mod functions;
 mod hostile_inputs;
 mod never_panics;
 mod reference_doc;
+mod worst_case_cost;
