@@ -75,6 +75,7 @@ fn inside_episode() -> Episode {
             ..FilterConfig::default()
         },
         trace_length: 64,
+        max_frame_cost: RequestLimits::default().max_frame_cost,
     };
     match Episode::new(init, &[]) {
         Ok(episode) => episode,

@@ -86,12 +86,19 @@ pub fn run() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    match cli.command {
+    let code = match cli.command {
         Command::Serve(args) => runtime.block_on(serve(args)),
         Command::Health(args) => runtime.block_on(crate::health::check(args)),
         Command::Affordance(command) => crate::affordance_tool::run(command),
-    }
+    };
+    // The drain has had its time; work still on a blocking thread stops at its next
+    // frame, and the process does not wait for anything longer than that.
+    runtime.shutdown_timeout(EXIT_WAIT);
+    code
 }
+
+/// How long the process waits, after the drain, for blocking work to notice it.
+const EXIT_WAIT: std::time::Duration = std::time::Duration::from_millis(500);
 
 async fn serve(args: ServeArgs) -> ExitCode {
     let config = match Config::load(args.config.as_deref(), &args.flags) {

@@ -178,8 +178,8 @@ pub struct ShutdownSettings {
     /// open streams to stop, so load balancers can move actors away first.
     #[serde(with = "humantime_serde")]
     pub grace_period: Duration,
-    /// Upper bound on the drain: open streams get this long to finish their in-flight
-    /// frames before the process exits anyway.
+    /// Upper bound on the whole drain, grace period included: by then open calls have
+    /// finished their in-flight frame or are cut off, and the process exits.
     #[serde(with = "humantime_serde")]
     pub drain_timeout: Duration,
 }

@@ -29,6 +29,10 @@ pub struct RequestLimits {
     /// Entries of OpenEpisode's free-form `labels`, and bytes of each key and value.
     pub max_request_labels: usize,
     pub max_request_label_bytes: usize,
+    /// The most work one frame of an episode may take, in rectangle operations: its
+    /// affordance programs at their worst plus 10 per particle and subgoal. The default
+    /// is about 4 ms of one core; K = 10 000 particles on 32 subgoals fits.
+    pub max_frame_cost: u64,
 }
 
 impl Default for RequestLimits {
@@ -45,6 +49,7 @@ impl Default for RequestLimits {
             max_subgoals: 32,
             max_request_labels: 16,
             max_request_label_bytes: 64,
+            max_frame_cost: 4_000_000,
         }
     }
 }

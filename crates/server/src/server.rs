@@ -227,6 +227,8 @@ impl ServerHandle {
         };
         let settings = &self.inner.settings;
         let state = &self.inner.state;
+        // The whole drain, grace period included, ends by this instant.
+        let drain_ends = tokio::time::Instant::now() + settings.drain_timeout;
         tracing::info!(grace = ?settings.grace_period, "draining: health NOT_SERVING, no new episodes");
         self.inner
             .health
@@ -245,7 +247,7 @@ impl ServerHandle {
         self.inner.stop_accepting.cancel();
         sweep_task.abort();
 
-        let drained = tokio::time::timeout(settings.drain_timeout, grpc_task).await;
+        let drained = tokio::time::timeout_at(drain_ends, grpc_task).await;
         match drained {
             Ok(Ok(Ok(()))) => tracing::info!("gRPC drained"),
             Ok(Ok(Err(error))) => tracing::warn!(%error, "gRPC transport ended with an error"),

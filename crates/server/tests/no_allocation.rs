@@ -14,6 +14,7 @@ use t2reward_affordance::{ImageSize, Rect};
 use t2reward_filter::FilterConfig;
 use t2reward_server::core::episode::{Episode, EpisodeInit};
 use t2reward_server::core::frame::{CheckedDetection, CheckedFrame};
+use t2reward_server::limits::RequestLimits;
 use t2reward_vlm::plan::{Plan, Subgoal};
 
 #[global_allocator]
@@ -56,6 +57,7 @@ fn episode() -> Episode {
             ..FilterConfig::default()
         },
         trace_length: TRACE_LENGTH,
+        max_frame_cost: RequestLimits::default().max_frame_cost,
     };
     let bowl = |label| CheckedDetection {
         label,

@@ -30,6 +30,46 @@ pub struct EpisodeInit {
     pub plan: Plan,
     pub filter: FilterConfig,
     pub trace_length: u32,
+    /// The most work one frame may take (see [`FrameCost`]); a plan over it is refused.
+    pub max_frame_cost: u64,
+}
+
+/// The worst-case work of one frame, in rectangle operations: every subgoal's
+/// affordance program at its worst, plus the filter's particle updates. It is known
+/// when the plan is, so a plan too costly for the service is refused before its first
+/// frame, and costly episodes run their frames off the async runtime's threads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub struct FrameCost(pub u64);
+
+impl FrameCost {
+    /// What one particle's update for one subgoal counts as: about ten rectangle
+    /// operations by the affordance and filter benchmarks (docs/benchmarks.md).
+    pub const PER_PARTICLE: u64 = 10;
+
+    fn of(programs: &[AffordanceProgram], particles: usize) -> Self {
+        let programs_cost = programs
+            .iter()
+            .fold(0u64, |sum, p| sum.saturating_add(p.worst_case_cost()));
+        let particle_updates = (particles as u64).saturating_mul(programs.len() as u64);
+        Self(programs_cost.saturating_add(particle_updates.saturating_mul(Self::PER_PARTICLE)))
+    }
+
+    /// The cost, or INVALID_ARGUMENT naming the limit when it is over `max`.
+    fn within(self, max: u64) -> Result<Self, ServiceError> {
+        if self.0 <= max {
+            return Ok(self);
+        }
+        Err(ServiceError::invalid(
+            "plan",
+            format!(
+                "one frame of this plan costs up to {} operations (affordance programs plus \
+                 {} per particle and subgoal), over the limit limits.max_frame_cost = {max}; \
+                 use fewer particles or subgoals, or simpler affordances",
+                self.0,
+                Self::PER_PARTICLE
+            ),
+        ))
+    }
 }
 
 /// A detection ready to go into the scene: its label resolved to the plan's slot.
@@ -81,6 +121,8 @@ pub struct Episode {
     counters: LabelCounters,
     /// Bumped whenever the plan changes, so a re-check can tell it raced another.
     plan_generation: u64,
+    frame_cost: FrameCost,
+    max_frame_cost: u64,
 }
 
 impl Episode {
@@ -95,10 +137,12 @@ impl Episode {
             plan,
             filter,
             trace_length,
+            max_frame_cost,
         } = init;
         let label_table = LabelTable::new(plan.objects.iter().cloned())
             .map_err(|e| ServiceError::invalid("plan.objects", e.to_string()))?;
         let programs = compile_programs(&plan, &label_table, image)?;
+        let frame_cost = FrameCost::of(&programs, filter.particles).within(max_frame_cost)?;
         let h0: Vec<bool> = plan
             .subgoals
             .iter()
@@ -123,6 +167,8 @@ impl Episode {
             resolved: Vec::new(),
             counters: LabelCounters::default(),
             plan_generation: 0,
+            frame_cost,
+            max_frame_cost,
         };
         // The first frame's boxes become the initial boxes (and the last seen ones),
         // and h0 is settled on them (a no-op for the paper's model).
@@ -163,6 +209,11 @@ impl Episode {
     /// The reward weights in effect, one per subgoal.
     pub fn subgoal_weights(&self) -> &[f64] {
         self.tracker.subgoal_weights()
+    }
+
+    /// The worst-case work of one frame under the plan in effect.
+    pub fn frame_cost(&self) -> FrameCost {
+        self.frame_cost
     }
 
     /// Rows of h_hat the trace keeps.
@@ -288,6 +339,9 @@ impl Episode {
         let label_table = LabelTable::new(plan.objects.iter().cloned())
             .map_err(|e| ServiceError::Internal(format!("re-check plan objects: {e}")))?;
         let programs = compile_programs(&plan, &label_table, self.image)?;
+        // A revised plan is held to the same per-frame budget as the first one.
+        let frame_cost = FrameCost::of(&programs, self.tracker.config().particles)
+            .within(self.max_frame_cost)?;
         let origins: Vec<SubgoalOrigin> = plan
             .subgoals
             .iter()
@@ -325,6 +379,7 @@ impl Episode {
         self.label_table = label_table;
         self.programs = programs;
         self.plan = plan;
+        self.frame_cost = frame_cost;
         self.plan_generation += 1;
         Ok(())
     }

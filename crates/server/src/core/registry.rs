@@ -290,6 +290,8 @@ impl<T> EpisodeRegistry<T> {
             .filter_map(|id| self.episodes.remove(&id))
             .map(|(_, entry)| {
                 self.open.fetch_sub(1, Ordering::AcqRel);
+                // Work still running on it stops at its next frame.
+                entry.ended.cancel();
                 entry
             })
             .collect();

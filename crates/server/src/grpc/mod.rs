@@ -5,6 +5,7 @@
 pub mod auth;
 pub mod convert;
 pub mod deadline;
+pub mod frame_pool;
 pub mod rpc_accounting;
 pub mod service;
 pub mod setup;

@@ -23,6 +23,7 @@ use crate::core::error::{EndReason, ServiceError, echo};
 use crate::core::frame::CheckedFrame;
 use crate::core::registry::{EpisodeEntry, EpisodeId, EpisodeRegistry};
 use crate::grpc::auth::Owner;
+use crate::grpc::frame_pool::FramePool;
 use crate::grpc::{convert, deadline, setup, status, validate};
 use crate::limits::RequestLimits;
 use crate::metrics;
@@ -36,6 +37,8 @@ pub struct AppState {
     pub draining: CancellationToken,
     /// Fires when open streams must finish their frame and end.
     pub stopping: CancellationToken,
+    /// Where costly frame work runs.
+    pub frame_pool: FramePool,
     /// The configured planner, and the offline rules planner that a request may pick
     /// by name (`vlm_backend = "rules"`) whatever is configured.
     planner: Arc<dyn SetupPlanner>,
@@ -56,6 +59,7 @@ impl AppState {
             config: config.clone(),
             draining: CancellationToken::new(),
             stopping: CancellationToken::new(),
+            frame_pool: FramePool::for_this_machine(),
         })
     }
 
@@ -280,35 +284,66 @@ impl RewardApi {
         })
     }
 
-    fn push(
+    async fn push(
         &self,
         owner: u64,
-        request: &pb::PushFramesRequest,
+        request: pb::PushFramesRequest,
     ) -> Result<pb::PushFramesResponse, ServiceError> {
         self.state.ensure_running()?;
-        let limits = &self.state.config.limits;
         validate::count(
             crate::core::error::FieldPath::new("frames"),
             request.frames.len(),
-            limits.max_frames_per_request,
+            self.state.config.limits.max_frames_per_request,
         )?;
         let entry = self.state.episode(&request.episode_id, owner)?;
-        let mut episode = entry.lock();
-        let mut updates = Vec::new();
-        for frame in &request.frames {
-            if entry.is_ended() {
-                return Err(self.state.registry.gone(&entry, owner));
-            }
-            if let Some(update) = apply_frame(&mut episode, frame, limits)? {
-                updates.push(update);
-            }
-        }
-        Ok(pb::PushFramesResponse {
-            updates,
-            h_hat: episode.h_hat().to_vec(),
-            frames_seen: episode.frames_seen(),
-        })
+        let cost = entry
+            .lock()
+            .frame_cost()
+            .0
+            .saturating_mul(request.frames.len() as u64);
+        // Cancelled when this call's future is dropped (the client cancelled or its
+        // deadline passed), so that a batch on the blocking pool stops with it.
+        let cancelled = CancellationToken::new();
+        let _cancel_on_drop = cancelled.clone().drop_guard();
+        let state = Arc::clone(&self.state);
+        self.state
+            .frame_pool
+            .run(cost, move || {
+                push_batch(&state, &entry, owner, &request.frames, &cancelled)
+            })
+            .await?
     }
+}
+
+/// Applies a PushFrames batch frame by frame, taking the episode's lock for each frame
+/// only, and stops between frames once the call is cancelled, the episode has ended or
+/// the server is stopping.
+fn push_batch(
+    state: &AppState,
+    entry: &EpisodeEntry<Episode>,
+    owner: u64,
+    frames: &[pb::Frame],
+    cancelled: &CancellationToken,
+) -> Result<pb::PushFramesResponse, ServiceError> {
+    let mut updates = Vec::new();
+    for frame in frames {
+        if cancelled.is_cancelled() {
+            return Err(ServiceError::Aborted("the call was cancelled".into()));
+        }
+        state.ensure_running()?;
+        if entry.is_ended() {
+            return Err(state.registry.gone(entry, owner));
+        }
+        if let Some(update) = apply_frame(&mut entry.lock(), frame, &state.config.limits)? {
+            updates.push(update);
+        }
+    }
+    let episode = entry.lock();
+    Ok(pb::PushFramesResponse {
+        updates,
+        h_hat: episode.h_hat().to_vec(),
+        frames_seen: episode.frames_seen(),
+    })
 }
 
 /// Checks one frame against the episode's image and `limits`, applies it and renders
@@ -375,7 +410,7 @@ impl pb::reward_service_server::RewardService for RewardApi {
         request: Request<pb::PushFramesRequest>,
     ) -> Result<Response<pb::PushFramesResponse>, Status> {
         let owner = Owner::of(&request);
-        let result = self.push(owner, request.get_ref());
+        let result = self.push(owner, request.into_inner()).await;
         finish("PushFrames", result)
     }
 
@@ -423,7 +458,7 @@ async fn ended(entry: Option<&EpisodeEntry<Episode>>) -> &EpisodeEntry<Episode> 
 /// the frame being applied is finished and answered, then the stream ends with
 /// UNAVAILABLE so the client knows to reconnect elsewhere.
 async fn run_stream(
-    state: &AppState,
+    state: &Arc<AppState>,
     owner: u64,
     inbound: &mut Streaming<pb::StreamFramesRequest>,
     tx: &mpsc::Sender<Result<pb::RewardUpdate, Status>>,
@@ -480,11 +515,17 @@ async fn run_stream(
         };
         let frame = request
             .frame
-            .as_ref()
             .ok_or_else(|| ServiceError::invalid("frame", "each message must carry a frame"))?;
+        let cost = episode.lock().frame_cost().0;
         let update = {
-            let mut guard = episode.lock();
-            apply_frame(&mut guard, frame, &state.config.limits)?
+            let state = Arc::clone(state);
+            state
+                .frame_pool
+                .clone()
+                .run(cost, move || {
+                    apply_frame(&mut episode.lock(), &frame, &state.config.limits)
+                })
+                .await??
         };
         if let Some(update) = update
             && tx.send(Ok(update)).await.is_err()

@@ -52,6 +52,7 @@ pub async fn open_episode(
             plan: outcome.plan,
             filter: checked.filter,
             trace_length: checked.trace_length,
+            max_frame_cost: limits.max_frame_cost,
         },
         &initial,
     )?;

@@ -8,6 +8,7 @@ use t2reward_proto::v1 as pb;
 use t2reward_proto::v1::reward_service_client::RewardServiceClient;
 use tonic::Code;
 use tonic::transport::Channel;
+use tonic_health::pb::health_check_response::ServingStatus;
 
 use crate::auth_tokens::with_token;
 use crate::common::served_binary::{self, ServedBinary};
@@ -444,4 +445,146 @@ async fn messages_that_cannot_be_decoded_get_the_clients_codes() {
     };
     assert_status(&status, Code::InvalidArgument, "could not be decoded");
     server.stop().await;
+}
+
+/// The costliest affordance program the language allows, for the red cube.
+const COSTLY_PROGRAM: &str = include_str!("../../../affordance/fixtures/costly.py");
+
+/// An episode of `subgoals` copies of [`COSTLY_PROGRAM`] tracked with `particles`.
+fn costly_episode(subgoals: usize, particles: u32) -> pb::OpenEpisodeRequest {
+    let mut request = common::inside_episode(3);
+    let plan = request.plan.as_mut().unwrap();
+    plan.subgoals = (0..subgoals)
+        .map(|i| pb::SubgoalSpec {
+            text: format!("Costly relation {i} holds."),
+            ..plan.subgoals[0].clone()
+        })
+        .collect();
+    plan.initial_status = vec![false; subgoals];
+    plan.affordances = vec![COSTLY_PROGRAM.to_owned(); subgoals];
+    request.filter.as_mut().unwrap().particles = Some(particles);
+    request
+}
+
+/// 1024 frames of the moving cube, every fifth a decision.
+fn long_batch(episode_id: &str) -> pb::PushFramesRequest {
+    let frames = (0..1024)
+        .map(|i| common::moving_frame(i % 60 + 60 * (i / 60)))
+        .collect();
+    common::push_request(episode_id, frames)
+}
+
+#[tokio::test]
+async fn a_plan_too_costly_per_frame_is_refused_naming_the_limit() {
+    let server = ServedBinary::start(BINARY, &[]).await;
+    let mut client = common::client(&server).await;
+    let says = "plan: one frame of this plan costs up to";
+    let status = refused(
+        &mut client,
+        costly_episode(32, 10_000),
+        Code::InvalidArgument,
+        says,
+    )
+    .await;
+    assert_status(
+        &status,
+        Code::InvalidArgument,
+        "limits.max_frame_cost = 4000000",
+    );
+    // Just under the limit is served.
+    common::open(&mut client, costly_episode(6, 3_000)).await;
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn costly_frames_stall_no_one_and_stop_with_their_call() {
+    let server = ServedBinary::start(BINARY, &[]).await;
+    let mut client = common::client(&server).await;
+    let costly = common::open(&mut client, costly_episode(6, 3_000))
+        .await
+        .episode_id;
+    let normal = common::open_inside(&mut client, 4).await;
+
+    // A batch that takes seconds, given up by its client after half a second.
+    let batch = {
+        let mut client = client.clone();
+        let request = common::with_deadline(long_batch(&costly), Duration::from_millis(500));
+        tokio::spawn(async move { client.push_frames(request).await })
+    };
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    // Meanwhile health and every other episode answer.
+    let answered = Duration::from_secs(5);
+    let health = tokio::time::timeout(answered, common::health(&server)).await;
+    assert_eq!(health.expect("health answers"), ServingStatus::Serving);
+    let push = common::push(
+        &mut client,
+        &normal,
+        (0..5).map(common::moving_frame).collect(),
+    );
+    let pushed = tokio::time::timeout(answered, push).await;
+    assert_eq!(
+        pushed
+            .expect("another episode answers")
+            .unwrap()
+            .frames_seen,
+        5
+    );
+
+    let status = batch.await.unwrap().unwrap_err();
+    assert!(
+        matches!(status.code(), Code::DeadlineExceeded | Code::Cancelled),
+        "{status:?}"
+    );
+    // Once the call is given up, its remaining frames are not applied.
+    let seen = |state: pb::GetEpisodeResponse| state.counters.unwrap().frames;
+    let after_cancel = seen(common::episode_state(&mut client, &costly).await);
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let later = seen(common::episode_state(&mut client, &costly).await);
+    assert_eq!(after_cancel, later, "frames applied after the cancel");
+    assert!(later < 1024, "{later} frames");
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn the_drain_ends_within_its_timeout_whatever_is_in_flight() {
+    let mut server = ServedBinary::start(
+        BINARY,
+        &[
+            ("T2REWARD_SHUTDOWN__GRACE_PERIOD", "500ms"),
+            ("T2REWARD_SHUTDOWN__DRAIN_TIMEOUT", "2s"),
+        ],
+    )
+    .await;
+    let mut client = common::client(&server).await;
+    let costly = common::open(&mut client, costly_episode(6, 3_000))
+        .await
+        .episode_id;
+    let batch = {
+        let mut client = client.clone();
+        let request = long_batch(&costly);
+        tokio::spawn(async move { client.push_frames(request).await })
+    };
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let started = std::time::Instant::now();
+    server.sigterm().await;
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let health = tokio::time::timeout(Duration::from_secs(2), common::health(&server)).await;
+    assert_eq!(health.expect("health answers"), ServingStatus::NotServing);
+    let exit = tokio::time::timeout(Duration::from_secs(20), server.child.wait())
+        .await
+        .expect("the process exits")
+        .unwrap();
+    let took = started.elapsed();
+    assert!(exit.success(), "{exit:?}");
+    // Two seconds of drain and half a second for blocking work to see it; the bound
+    // leaves room for a loaded machine and is still far under the batch's own time.
+    assert!(took < Duration::from_secs(10), "the drain took {took:?}");
+    let status = batch.await.unwrap().unwrap_err();
+    assert!(
+        matches!(
+            status.code(),
+            Code::Unavailable | Code::Cancelled | Code::Unknown
+        ),
+        "{status:?}"
+    );
 }
