@@ -55,6 +55,8 @@ pub struct Config {
     pub tls: TlsSettings,
     /// The filter model of episodes whose request does not choose one.
     pub filter: FilterDefaults,
+    /// Deadlines and bounds on client connections, both ports.
+    pub connections: ConnectionSettings,
 }
 
 /// `[filter]`: what an episode's filter is when its request leaves it open. Every
@@ -123,6 +125,41 @@ impl Default for Config {
             auth: AuthSettings::default(),
             tls: TlsSettings::default(),
             filter: FilterDefaults::default(),
+            connections: ConnectionSettings::default(),
+        }
+    }
+}
+
+/// `[connections]`: what a connection must do to be kept, on both ports.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ConnectionSettings {
+    /// A new connection must have sent its first request bytes (the HTTP/2 preface, a
+    /// TLS hello, an HTTP/1 request line) within this, or it is closed.
+    #[serde(with = "humantime_serde")]
+    pub handshake_timeout: Duration,
+    /// The gRPC port pings a connection this often; a peer that does not answer within
+    /// `keepalive_timeout` is dropped, and so is one that sends nothing for as long.
+    #[serde(with = "humantime_serde")]
+    pub keepalive_interval: Duration,
+    #[serde(with = "humantime_serde")]
+    pub keepalive_timeout: Duration,
+    /// Streams (calls) one gRPC connection may have open at once; a client queues the
+    /// rest.
+    pub max_concurrent_streams: u32,
+    /// A metrics connection that sends no request for this long is closed.
+    #[serde(with = "humantime_serde")]
+    pub metrics_idle_timeout: Duration,
+}
+
+impl Default for ConnectionSettings {
+    fn default() -> Self {
+        Self {
+            handshake_timeout: Duration::from_secs(10),
+            keepalive_interval: Duration::from_secs(30),
+            keepalive_timeout: Duration::from_secs(20),
+            max_concurrent_streams: 256,
+            metrics_idle_timeout: Duration::from_secs(60),
         }
     }
 }
@@ -316,6 +353,38 @@ impl Config {
                 message: "must be at least 1".into(),
             });
         }
+        let connections = &self.connections;
+        for (key, value) in [
+            (
+                "connections.handshake_timeout",
+                connections.handshake_timeout,
+            ),
+            (
+                "connections.keepalive_interval",
+                connections.keepalive_interval,
+            ),
+            (
+                "connections.keepalive_timeout",
+                connections.keepalive_timeout,
+            ),
+            (
+                "connections.metrics_idle_timeout",
+                connections.metrics_idle_timeout,
+            ),
+        ] {
+            if value.is_zero() {
+                return Err(ConfigLoadError::OutOfRange {
+                    key,
+                    message: "must be longer than 0s".into(),
+                });
+            }
+        }
+        if connections.max_concurrent_streams == 0 {
+            return Err(ConfigLoadError::OutOfRange {
+                key: "connections.max_concurrent_streams",
+                message: "must be at least 1".into(),
+            });
+        }
         if self.episodes.sweep_interval < MIN_SWEEP_INTERVAL {
             return Err(ConfigLoadError::OutOfRange {
                 key: "episodes.sweep_interval",
@@ -482,6 +551,7 @@ mod tests {
             keys,
             [
                 "auth",
+                "connections",
                 "episodes",
                 "filter",
                 "grpc_addr",
@@ -562,6 +632,16 @@ mod tests {
             config.auth.token_file.as_deref(),
             Some(Path::new("/run/secrets/tokens"))
         );
+    }
+
+    #[test]
+    fn connections_come_from_the_environment() {
+        let config = from_env(&[
+            ("CONNECTIONS__HANDSHAKE_TIMEOUT", "3s"),
+            ("CONNECTIONS__MAX_CONCURRENT_STREAMS", "64"),
+        ]);
+        assert_eq!(config.connections.handshake_timeout, Duration::from_secs(3));
+        assert_eq!(config.connections.max_concurrent_streams, 64);
     }
 
     #[test]

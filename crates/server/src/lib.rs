@@ -12,6 +12,7 @@ pub mod grpc;
 pub mod affordance_tool;
 pub mod cli;
 pub mod config;
+pub mod connection_deadlines;
 pub mod health;
 pub mod limits;
 pub mod metrics;

@@ -13,7 +13,6 @@ use axum::http::header;
 use axum::response::IntoResponse;
 use axum::routing::get;
 use metrics_exporter_prometheus::{Matcher, PrometheusBuilder, PrometheusHandle};
-use tokio::net::TcpListener;
 use tokio_util::sync::CancellationToken;
 
 pub const RPC_DURATION: &str = "t2reward_rpc_duration_seconds";
@@ -180,7 +179,10 @@ pub fn code_label(code: tonic::Code) -> &'static str {
 
 /// Serves `GET /metrics` on `listener` until `shutdown` fires, running the recorder's
 /// upkeep (histogram buckets, idle series) in the background.
-pub async fn serve(listener: TcpListener, shutdown: CancellationToken) -> std::io::Result<()> {
+pub async fn serve(
+    listener: crate::connection_deadlines::DeadlinedListener,
+    shutdown: CancellationToken,
+) -> std::io::Result<()> {
     let handle = handle();
     let upkeep = {
         let shutdown = shutdown.clone();

@@ -5,7 +5,6 @@
 
 use std::net::SocketAddr;
 use std::sync::Arc;
-use std::time::Duration;
 
 use t2reward_proto::v1::reward_service_server::RewardServiceServer;
 use tokio::net::TcpListener;
@@ -19,12 +18,18 @@ use tonic::transport::server::TcpIncoming;
 use tonic::transport::{Certificate, Identity, ServerTlsConfig};
 
 use crate::config::{Config, ShutdownSettings, TlsSettings};
+use crate::connection_deadlines::{Deadlined, DeadlinedListener, Deadlines};
 use crate::grpc::auth::{AuthError, BearerAuth};
 use crate::grpc::rpc_accounting::RpcAccountingLayer;
 use crate::grpc::service::{AppState, RewardApi};
+use tokio_stream::StreamExt as _;
 
 /// The gRPC service name health reports on, besides the overall "" entry.
 const REWARD_SERVICE_NAME: &str = "t2reward.v1.RewardService";
+
+/// HTTP/2 receive windows (see where they are set).
+const CONNECTION_WINDOW: u32 = 2 * 1024 * 1024;
+const STREAM_WINDOW: u32 = 64 * 1024;
 
 /// Errors starting the server.
 #[derive(Debug, thiserror::Error)]
@@ -125,8 +130,18 @@ impl BoundServer {
                 .map_err(|e| StartError::Tls(e.to_string()))?;
             tracing::info!("TLS on");
         }
+        let connections = &self.config.connections;
         let router = builder
-            .http2_keepalive_interval(Some(Duration::from_secs(30)))
+            .http2_keepalive_interval(Some(connections.keepalive_interval))
+            .http2_keepalive_timeout(Some(connections.keepalive_timeout))
+            .max_concurrent_streams(Some(connections.max_concurrent_streams))
+            // A stream whose client stops reading its rewards stops being read in turn,
+            // and what it has sent waits in the connection's buffer. A small stream
+            // window against a large connection window keeps that wait from using up
+            // the connection's budget for small frames, which would close it for every
+            // other stream with GOAWAY ENHANCE_YOUR_CALM.
+            .initial_connection_window_size(CONNECTION_WINDOW)
+            .initial_stream_window_size(STREAM_WINDOW)
             .layer(RpcAccountingLayer)
             .add_service(health_service)
             .add_service(reflection_v1)
@@ -136,14 +151,31 @@ impl BoundServer {
             let stop = stop_accepting.clone();
             // Frames are small messages answered one by one: without TCP_NODELAY, Nagle
             // holds each reply back until the peer's delayed ACK (~40 ms).
-            let incoming = TcpIncoming::from(self.grpc).with_nodelay(Some(true));
+            let deadlines = Deadlines {
+                handshake: connections.handshake_timeout,
+                // HTTP/2 pings find a silent peer.
+                idle: None,
+            };
+            let incoming = TcpIncoming::from(self.grpc)
+                .with_nodelay(Some(true))
+                .map(move |accepted| accepted.map(|io| Deadlined::new(io, deadlines)));
             tokio::spawn(
                 router
                     .serve_with_incoming_shutdown(incoming, async move { stop.cancelled().await }),
             )
         };
         let metrics_stop = CancellationToken::new();
-        let metrics_task = tokio::spawn(crate::metrics::serve(self.metrics, metrics_stop.clone()));
+        let metrics_listener = DeadlinedListener::new(
+            self.metrics,
+            Deadlines {
+                handshake: connections.handshake_timeout,
+                idle: Some(connections.metrics_idle_timeout),
+            },
+        );
+        let metrics_task = tokio::spawn(crate::metrics::serve(
+            metrics_listener,
+            metrics_stop.clone(),
+        ));
         let sweep_task = tokio::spawn(crate::grpc::service::sweep_idle(Arc::clone(&state)));
 
         let health_ready = health.clone();

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use futures::Stream;
 use t2reward_proto::v1 as pb;
-use tokio::sync::mpsc;
+use tokio::sync::{mpsc, oneshot};
 use tokio_stream::StreamExt as _;
 use tokio_stream::wrappers::ReceiverStream;
 use tokio_util::sync::CancellationToken;
@@ -395,14 +395,23 @@ impl pb::reward_service_server::RewardService for RewardApi {
         let owner = Owner::of(&request);
         let mut inbound = request.into_inner();
         let (tx, rx) = mpsc::channel(STREAM_BUFFER);
+        // The stream's final status has its own slot, so that ending a stream whose
+        // client reads nothing never waits for room among its rewards.
+        let (end_tx, end_rx) = oneshot::channel::<Status>();
         let state = Arc::clone(&self.state);
         tokio::spawn(async move {
             if let Err(error) = run_stream(&state, owner, &mut inbound, &tx).await {
                 tracing::debug!(method = "StreamFrames", %error, "call failed");
-                let _ = tx.send(Err(error.into())).await;
+                let _ = end_tx.send(error.into());
             }
         });
-        Ok(Response::new(Box::pin(ReceiverStream::new(rx))))
+        let updates = futures::StreamExt::map(ReceiverStream::new(rx), Ok);
+        let end = futures::StreamExt::filter_map(futures::stream::once(end_rx), |end| {
+            std::future::ready(end.ok().map(Err))
+        });
+        Ok(Response::new(Box::pin(futures::StreamExt::chain(
+            updates, end,
+        ))))
     }
 
     async fn push_frames(
@@ -461,7 +470,7 @@ async fn run_stream(
     state: &Arc<AppState>,
     owner: u64,
     inbound: &mut Streaming<pb::StreamFramesRequest>,
-    tx: &mpsc::Sender<Result<pb::RewardUpdate, Status>>,
+    tx: &mpsc::Sender<pb::RewardUpdate>,
 ) -> Result<(), ServiceError> {
     let mut entry: Option<Arc<EpisodeEntry<Episode>>> = None;
     loop {
@@ -527,11 +536,18 @@ async fn run_stream(
                 })
                 .await??
         };
-        if let Some(update) = update
-            && tx.send(Ok(update)).await.is_err()
-        {
-            // The client stopped listening; its episode stays open for it.
-            return Ok(());
+        if let Some(update) = update {
+            // A client that does not read its rewards holds back its own stream only;
+            // the episode ending or the server stopping still end it.
+            tokio::select! {
+                biased;
+                sent = tx.send(update) => if sent.is_err() {
+                    // The client stopped listening; its episode stays open for it.
+                    return Ok(());
+                },
+                () = state.stopping.cancelled() => return Err(ServiceError::Draining),
+                gone = ended(entry.as_deref()) => return Err(state.registry.gone(gone, owner)),
+            }
         }
     }
 }

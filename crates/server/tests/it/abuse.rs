@@ -588,3 +588,164 @@ async fn the_drain_ends_within_its_timeout_whatever_is_in_flight() {
         "{status:?}"
     );
 }
+
+#[tokio::test]
+async fn a_client_that_never_reads_holds_back_only_its_own_stream() {
+    // The unread rewards keep the connection busy at the end: the drain cuts it off.
+    let server = ServedBinary::start(BINARY, &[("T2REWARD_SHUTDOWN__DRAIN_TIMEOUT", "1s")]).await;
+    // A small receive window per stream, so that the rewards nobody reads fill it soon.
+    let channel = tonic::transport::Endpoint::from_shared(format!("http://{}", server.grpc_addr))
+        .unwrap()
+        .initial_stream_window_size(16 * 1024)
+        .connect()
+        .await
+        .unwrap();
+    let mut client = RewardServiceClient::new(channel);
+    let deaf = common::open_inside(&mut client, 1).await;
+    let polite = common::open_inside(&mut client, 2).await;
+
+    // The deaf stream sends decision frames and never reads a reward, until flow
+    // control stops its sending.
+    let (tx, rx) = tokio::sync::mpsc::channel(1);
+    let unread = client
+        .stream_frames(tokio_stream::wrappers::ReceiverStream::new(rx))
+        .await
+        .unwrap();
+    let mut sent = 0u64;
+    loop {
+        let frame = pb::Frame {
+            decision: true,
+            ..common::moving_frame(sent)
+        };
+        let request = pb::StreamFramesRequest {
+            episode_id: deaf.clone(),
+            frame: Some(frame),
+        };
+        match tokio::time::timeout(Duration::from_secs(2), tx.send(request)).await {
+            Ok(sent_ok) => sent_ok.unwrap(),
+            Err(_) => break,
+        }
+        sent += 1;
+        assert!(sent < 1_000_000, "nothing held the deaf stream back");
+    }
+    // Its neighbour on the same connection carries on.
+    let mut stream = common::FrameStream::open(&mut client, &polite).await;
+    for _ in 0..20 {
+        stream.step().await;
+    }
+    common::episode_state(&mut client, &deaf).await;
+    drop((tx, unread, stream));
+    server.stop().await;
+}
+
+/// The HTTP/2 client preface.
+const PREFACE: &[u8] = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n";
+
+/// Reads `socket` until the server closes it; panics if that takes over `within`.
+async fn closed_within(socket: &mut tokio::net::TcpStream, within: Duration, what: &str) {
+    use tokio::io::AsyncReadExt as _;
+    let mut sink = vec![0u8; 64 * 1024];
+    let until_closed = async {
+        loop {
+            match socket.read(&mut sink).await {
+                Ok(0) | Err(_) => break,
+                Ok(_) => {}
+            }
+        }
+    };
+    tokio::time::timeout(within, until_closed)
+        .await
+        .unwrap_or_else(|_| panic!("{what}: still open after {within:?}"));
+}
+
+async fn connect(addr: &str) -> tokio::net::TcpStream {
+    tokio::net::TcpStream::connect(addr).await.unwrap()
+}
+
+#[tokio::test]
+async fn silent_and_half_open_connections_are_closed_on_both_ports() {
+    use tokio::io::AsyncWriteExt as _;
+    let server = ServedBinary::start(
+        BINARY,
+        &[
+            ("T2REWARD_CONNECTIONS__HANDSHAKE_TIMEOUT", "1s"),
+            ("T2REWARD_CONNECTIONS__KEEPALIVE_INTERVAL", "1s"),
+            ("T2REWARD_CONNECTIONS__KEEPALIVE_TIMEOUT", "1s"),
+            ("T2REWARD_CONNECTIONS__METRICS_IDLE_TIMEOUT", "1s"),
+        ],
+    )
+    .await;
+    let within = Duration::from_secs(10);
+    // Nothing at all, and part of the preface or of a request line.
+    for addr in [&server.grpc_addr, &server.metrics_addr] {
+        let mut silent = connect(addr).await;
+        closed_within(&mut silent, within, "a silent socket").await;
+    }
+    let mut partial = connect(&server.grpc_addr).await;
+    partial.write_all(&PREFACE[..10]).await.unwrap();
+    closed_within(&mut partial, within, "half a preface").await;
+    let mut partial = connect(&server.metrics_addr).await;
+    partial.write_all(b"GET /met").await.unwrap();
+    closed_within(&mut partial, within, "half a request line").await;
+
+    // A peer that opens HTTP/2 properly and then answers no ping.
+    let mut deaf = connect(&server.grpc_addr).await;
+    deaf.write_all(PREFACE).await.unwrap();
+    deaf.write_all(&[0, 0, 0, 4, 0, 0, 0, 0, 0]).await.unwrap();
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    closed_within(&mut deaf, within, "a peer answering no ping").await;
+
+    // A scrape, then silence on the kept-alive connection.
+    let mut scraper = connect(&server.metrics_addr).await;
+    let request = format!(
+        "GET /metrics HTTP/1.1\r\nHost: {}\r\n\r\n",
+        server.metrics_addr
+    );
+    scraper.write_all(request.as_bytes()).await.unwrap();
+    closed_within(&mut scraper, within, "an idle metrics connection").await;
+
+    // Well-behaved clients are still served.
+    let mut client = common::client(&server).await;
+    common::open_inside(&mut client, 1).await;
+    assert!(
+        common::scrape(&server)
+            .await
+            .contains("t2reward_episodes_active")
+    );
+    server.stop().await;
+}
+
+/// The value of SETTINGS_MAX_CONCURRENT_STREAMS in the server's first SETTINGS frame.
+async fn advertised_max_streams(addr: &str) -> Option<u32> {
+    use tokio::io::{AsyncReadExt as _, AsyncWriteExt as _};
+    let mut socket = connect(addr).await;
+    socket.write_all(PREFACE).await.unwrap();
+    socket
+        .write_all(&[0, 0, 0, 4, 0, 0, 0, 0, 0])
+        .await
+        .unwrap();
+    let mut header = [0u8; 9];
+    socket.read_exact(&mut header).await.unwrap();
+    assert_eq!(header[3], 4, "the server's first frame is SETTINGS");
+    let length =
+        usize::from(header[0]) << 16 | usize::from(header[1]) << 8 | usize::from(header[2]);
+    let mut payload = vec![0u8; length];
+    socket.read_exact(&mut payload).await.unwrap();
+    payload.chunks_exact(6).find_map(|setting| {
+        (setting[..2] == [0, 3]).then(|| u32::from_be_bytes(setting[2..].try_into().unwrap()))
+    })
+}
+
+#[tokio::test]
+async fn a_connection_holds_a_bounded_number_of_streams() {
+    let server = ServedBinary::start(BINARY, &[]).await;
+    assert_eq!(advertised_max_streams(&server.grpc_addr).await, Some(256));
+    server.stop().await;
+    let server = ServedBinary::start(
+        BINARY,
+        &[("T2REWARD_CONNECTIONS__MAX_CONCURRENT_STREAMS", "8")],
+    )
+    .await;
+    assert_eq!(advertised_max_streams(&server.grpc_addr).await, Some(8));
+    server.stop().await;
+}
