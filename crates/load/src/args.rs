@@ -71,6 +71,11 @@ pub struct LoadArgs {
     /// Print the report as one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Beside the measured episodes, push one episode whose frames cost about as much
+    /// as the server's default per-frame limit allows, flat out on its own connection,
+    /// and time a health check every 50 ms; both are reported.
+    #[arg(long)]
+    pub noisy_neighbour: bool,
     /// The filter model of every episode: the server's default, the paper's
     /// Algorithm 1, or regime switching (a peer running Algorithm 1 wants `paper`).
     #[arg(long, value_enum, default_value = "server")]

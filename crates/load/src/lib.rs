@@ -15,6 +15,8 @@
 //!
 //! Next to the streams, a plain thread measures how late the machine wakes a 1 ms
 //! sleep ([`stall_probe`]): latency percentiles cannot beat the machine's own stalls.
+//! With `--noisy-neighbour`, one episode at the largest allowed per-frame cost is
+//! pushed flat out beside them while health is timed ([`noisy_neighbour`]).
 //!
 //! Every run is bounded: a frame count, a `--duration` after which no frame is sent,
 //! and a grace period after which the run gives up. It talks to loopback addresses
@@ -29,6 +31,7 @@ pub mod frame_encoder;
 pub mod latency;
 pub mod load_run;
 pub mod loopback;
+pub mod noisy_neighbour;
 pub mod pacing;
 pub mod process_memory;
 pub mod report;

@@ -16,6 +16,7 @@ use crate::episode_stream::{EpisodeStream, StreamOutcome, StreamShared};
 use crate::frame_encoder::FrameEncoder;
 use crate::latency::LatencyRecorder;
 use crate::loopback::loopback_addr;
+use crate::noisy_neighbour::NoisyNeighbour;
 use crate::pacing::{Pacing, StartGate};
 use crate::process_memory::resident_bytes;
 use crate::report::{LoadReport, MemoryReport, RunSettings, SetupSummary};
@@ -74,10 +75,20 @@ pub async fn run(args: &LoadArgs) -> anyhow::Result<LoadReport> {
         latency: LatencyRecorder::new(16)?,
         first_reward: LatencyRecorder::new(8)?,
     });
+    let noisy = if args.noisy_neighbour {
+        let own = connect(addr, 2).await?;
+        Some(NoisyNeighbour::start(own[0].clone(), own[1].clone()).await?)
+    } else {
+        None
+    };
     let probe = SleepLatenessProbe::start()?;
     let spawned = Instant::now();
     let streamed = stream_episodes(args, &ids, &channels, &shared, concurrency).await?;
     let sleep_lateness = probe.finish()?;
+    let noisy_neighbour = match noisy {
+        Some(noisy) => Some(noisy.finish().await?),
+        None => None,
+    };
     let start = shared.gate.start().unwrap_or(spawned);
     let streaming_seconds = start.elapsed().as_secs_f64();
     let stream_setup_seconds = start.saturating_duration_since(spawned).as_secs_f64();
@@ -144,6 +155,7 @@ pub async fn run(args: &LoadArgs) -> anyhow::Result<LoadReport> {
             per_call: setup_latency.summary()?,
         },
         memory,
+        noisy_neighbour,
         stopped_by_duration: frames_sent < args.frames_per_episode * args.episodes as u64,
         problems,
     })

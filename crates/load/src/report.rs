@@ -5,6 +5,7 @@ use std::fmt;
 use serde::Serialize;
 
 use crate::latency::LatencySummary;
+use crate::noisy_neighbour::NoisyReport;
 
 /// The settings a run used.
 #[derive(Debug, Clone, Serialize)]
@@ -76,6 +77,8 @@ pub struct LoadReport {
     pub sleep_lateness: LatencySummary,
     pub setup: SetupSummary,
     pub memory: Option<MemoryReport>,
+    /// The costly episode and the health probe beside the run (`--noisy-neighbour`).
+    pub noisy_neighbour: Option<NoisyReport>,
     /// Whether --duration stopped the streams before every frame was sent.
     pub stopped_by_duration: bool,
     /// What went wrong; empty for a clean run.
@@ -146,6 +149,25 @@ impl fmt::Display for LoadReport {
                 mib(m.rss_after_close_bytes),
                 m.per_episode_bytes / 1024.0,
                 m.per_episode_open_bytes / 1024.0
+            )?;
+        }
+        if let Some(n) = &self.noisy_neighbour {
+            let (b, h) = (&n.batch_latency, &n.health);
+            writeln!(
+                f,
+                "noisy neighbour ({} costly subgoals, K = {}): {} frames applied, {} frames per \
+                 call in p50 {:.1} ms; health p50 {:.2} ms  p99 {:.2} ms  max {:.2} ms  \
+                 ({} checks, {} failed or over 1 s)",
+                n.subgoals,
+                n.particles,
+                n.frames_applied,
+                n.batch,
+                b.p50_us / 1000.0,
+                h.p50_us / 1000.0,
+                h.p99_us / 1000.0,
+                h.max_us / 1000.0,
+                h.count,
+                n.health_failures
             )?;
         }
         for problem in &self.problems {

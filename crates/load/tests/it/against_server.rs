@@ -121,3 +121,36 @@ async fn a_short_duration_stops_sending_and_still_accounts_for_every_frame() {
     assert_eq!(report.frames_applied, report.frames_sent);
     server.shutdown().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_noisy_neighbour_runs_beside_the_measured_streams() {
+    let server = server().await;
+    let report = load(
+        &server,
+        &[
+            "--episodes",
+            "2",
+            "--frames-per-episode",
+            "200",
+            "--rate",
+            "200",
+            "--noisy-neighbour",
+        ],
+    )
+    .await;
+    assert!(report.problems.is_empty(), "{:?}", report.problems);
+    // The measured episodes are counted alone; the neighbour has its own report.
+    assert_eq!(report.frames_applied, 400);
+    let noisy = report.noisy_neighbour.as_ref().expect("a neighbour report");
+    assert!(noisy.frames_applied > 0, "{noisy:?}");
+    assert!(noisy.health.count > 0, "{noisy:?}");
+    assert_eq!(noisy.health_failures, 0, "{noisy:?}");
+    let json = serde_json::to_value(&report).unwrap();
+    assert!(
+        json["noisy_neighbour"]["health"]["max_us"]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
+    server.shutdown().await;
+}
