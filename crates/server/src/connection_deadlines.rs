@@ -6,13 +6,11 @@
 //! `TimedOut`, and the server closes the connection.
 
 use std::io;
-use std::net::SocketAddr;
 use std::pin::Pin;
 use std::task::{Context, Poll};
 use std::time::Duration;
 
 use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
-use tokio::net::{TcpListener, TcpStream};
 use tokio::time::{Instant, Sleep};
 
 /// The bytes that open a connection: the HTTP/2 client preface is 24 bytes, and a TLS
@@ -133,33 +131,6 @@ impl<T: tonic::transport::server::Connected> tonic::transport::server::Connected
 
     fn connect_info(&self) -> Self::ConnectInfo {
         self.inner.connect_info()
-    }
-}
-
-/// A TCP listener whose connections are held to `deadlines` (for `axum::serve`).
-#[derive(Debug)]
-pub struct DeadlinedListener {
-    inner: TcpListener,
-    deadlines: Deadlines,
-}
-
-impl DeadlinedListener {
-    pub fn new(inner: TcpListener, deadlines: Deadlines) -> Self {
-        Self { inner, deadlines }
-    }
-}
-
-impl axum::serve::Listener for DeadlinedListener {
-    type Io = Deadlined<TcpStream>;
-    type Addr = SocketAddr;
-
-    async fn accept(&mut self) -> (Self::Io, Self::Addr) {
-        let (io, addr) = axum::serve::Listener::accept(&mut self.inner).await;
-        (Deadlined::new(io, self.deadlines), addr)
-    }
-
-    fn local_addr(&self) -> io::Result<Self::Addr> {
-        self.inner.local_addr()
     }
 }
 

@@ -12,6 +12,13 @@ use axum::Router;
 use axum::http::header;
 use axum::response::IntoResponse;
 use axum::routing::get;
+use hyper_util::rt::{TokioExecutor, TokioIo, TokioTimer};
+use hyper_util::server::conn::auto;
+use hyper_util::server::graceful::GracefulShutdown;
+use hyper_util::service::TowerToHyperService;
+use tokio::net::TcpListener;
+
+use crate::connection_deadlines::{Deadlined, Deadlines};
 use metrics_exporter_prometheus::{Matcher, PrometheusBuilder, PrometheusHandle};
 use tokio_util::sync::CancellationToken;
 
@@ -178,9 +185,11 @@ pub fn code_label(code: tonic::Code) -> &'static str {
 }
 
 /// Serves `GET /metrics` on `listener` until `shutdown` fires, running the recorder's
-/// upkeep (histogram buckets, idle series) in the background.
+/// upkeep (histogram buckets, idle series) in the background. Connections are held to
+/// `deadlines`, and each request's headers must arrive within the handshake deadline.
 pub async fn serve(
-    listener: crate::connection_deadlines::DeadlinedListener,
+    listener: TcpListener,
+    deadlines: Deadlines,
     shutdown: CancellationToken,
 ) -> std::io::Result<()> {
     let handle = handle();
@@ -199,11 +208,39 @@ pub async fn serve(
     let app = Router::new()
         .route("/metrics", get(render))
         .route("/", get(|| async { "t2reward metrics: GET /metrics\n" }));
-    let result = axum::serve(listener, app)
-        .with_graceful_shutdown(async move { shutdown.cancelled().await })
-        .await;
+    let mut http = auto::Builder::new(TokioExecutor::new());
+    // A client trickling its request headers is cut off like one that sends nothing.
+    http.http1()
+        .timer(TokioTimer::new())
+        .header_read_timeout(deadlines.handshake);
+    let graceful = GracefulShutdown::new();
+    loop {
+        let tcp = tokio::select! {
+            accepted = listener.accept() => match accepted {
+                Ok((tcp, _)) => tcp,
+                Err(error) => {
+                    // Out of file descriptors and the like: back off, keep serving.
+                    tracing::debug!(%error, "metrics port: accept failed");
+                    tokio::time::sleep(Duration::from_millis(50)).await;
+                    continue;
+                }
+            },
+            () = shutdown.cancelled() => break,
+        };
+        let io = TokioIo::new(Deadlined::new(tcp, deadlines));
+        let service = TowerToHyperService::new(app.clone());
+        let connection = graceful.watch(
+            http.serve_connection_with_upgrades(io, service)
+                .into_owned(),
+        );
+        tokio::spawn(async move {
+            let _ = connection.await;
+        });
+    }
+    // A scrape in progress finishes; idle kept-alive connections close now.
+    let _ = tokio::time::timeout(Duration::from_secs(5), graceful.shutdown()).await;
     upkeep.abort();
-    result
+    Ok(())
 }
 
 async fn render() -> impl IntoResponse {

@@ -18,7 +18,7 @@ use tonic::transport::server::TcpIncoming;
 use tonic::transport::{Certificate, Identity, ServerTlsConfig};
 
 use crate::config::{Config, ShutdownSettings, TlsSettings};
-use crate::connection_deadlines::{Deadlined, DeadlinedListener, Deadlines};
+use crate::connection_deadlines::{Deadlined, Deadlines};
 use crate::grpc::auth::{AuthError, BearerAuth};
 use crate::grpc::rpc_accounting::RpcAccountingLayer;
 use crate::grpc::service::{AppState, RewardApi};
@@ -165,15 +165,13 @@ impl BoundServer {
             )
         };
         let metrics_stop = CancellationToken::new();
-        let metrics_listener = DeadlinedListener::new(
-            self.metrics,
-            Deadlines {
-                handshake: connections.handshake_timeout,
-                idle: Some(connections.metrics_idle_timeout),
-            },
-        );
+        let metrics_deadlines = Deadlines {
+            handshake: connections.handshake_timeout,
+            idle: Some(connections.metrics_idle_timeout),
+        };
         let metrics_task = tokio::spawn(crate::metrics::serve(
-            metrics_listener,
+            self.metrics,
+            metrics_deadlines,
             metrics_stop.clone(),
         ));
         let sweep_task = tokio::spawn(crate::grpc::service::sweep_idle(Arc::clone(&state)));

@@ -695,6 +695,22 @@ async fn silent_and_half_open_connections_are_closed_on_both_ports() {
     tokio::time::sleep(Duration::from_secs(3)).await;
     closed_within(&mut deaf, within, "a peer answering no ping").await;
 
+    // Request headers trickled a byte at a time, each in time for the idle deadline.
+    let mut trickle = connect(&server.metrics_addr).await;
+    let headers = format!("GET /metrics HTTP/1.1\r\nHost: {}\r\n", server.metrics_addr);
+    let started = std::time::Instant::now();
+    for byte in headers.bytes().cycle().take(60) {
+        if trickle.write_all(&[byte]).await.is_err() {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(300)).await;
+    }
+    closed_within(&mut trickle, within, "trickled headers").await;
+    assert!(
+        started.elapsed() < Duration::from_secs(17),
+        "the trickle was served to the end"
+    );
+
     // A scrape, then silence on the kept-alive connection.
     let mut scraper = connect(&server.metrics_addr).await;
     let request = format!(
