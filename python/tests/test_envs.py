@@ -13,12 +13,14 @@ SCENE_IDS = list(SCENES)
 SMALL = (160, 120)
 
 
-@pytest.fixture
-def make():
+@pytest.fixture(params=["mask", "projected"])
+def make(request):
+    """Makes scenes whose boxes come from rendered masks or from projected geometry:
+    every behaviour holds for both."""
     made = []
 
     def _make(env_id, **kwargs):
-        env = gymnasium.make(env_id, **kwargs)
+        env = gymnasium.make(env_id, boxes=request.param, **kwargs)
         made.append(env)
         return env
 

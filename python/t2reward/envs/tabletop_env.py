@@ -5,7 +5,13 @@ motion: every frame of it is rendered and the boxes of the visible objects recor
 Then the scene rests for a few frames (the gripper lets go and withdraws), so a
 tracker sees each outcome for a while before the next decision; a scene at rest
 renders the same image, so those frames reuse the last render.
-The reward is the env's own: subgoals newly completed minus subgoals undone."""
+The reward is the env's own: subgoals newly completed minus subgoals undone.
+
+With ``boxes="projected"`` no frame is rendered during a step: the boxes come from
+each object's geometry projected through the camera (``projected_boxes``), and an
+image is rendered only when ``render()`` asks for one (the set-up image, a
+re-check, a plot). ``boxes="mask"`` (the default) renders every moving frame and
+takes the boxes from its segmentation mask, as the recorded datasets were made."""
 
 from __future__ import annotations
 
@@ -25,6 +31,7 @@ from .tabletop_scene import RenderedFrame, TabletopScene
 
 DEFAULT_MOTION_FRAMES = 4
 DEFAULT_SETTLE_FRAMES = 12
+BOX_SOURCES = ("mask", "projected")
 """A particle filter with the paper's settings (alpha 0.7, beta 0.04) needs about 8
 frames of evidence to move h_hat past 0.5 and 15 to pass 0.9; 4 + 12 frames per
 step let each outcome register before the next decision."""
@@ -59,18 +66,24 @@ class TabletopEnv(gymnasium.Env[np.ndarray, Any]):
         render_size: tuple[int, int] = DEFAULT_SIZE,
         motion_frames: int = DEFAULT_MOTION_FRAMES,
         settle_frames: int = DEFAULT_SETTLE_FRAMES,
+        boxes: str = "mask",
     ):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be 'rgb_array' or None, not {render_mode!r}")
+        if boxes not in BOX_SOURCES:
+            raise ValueError(f"boxes must be one of {BOX_SOURCES}, not {boxes!r}")
         if motion_frames < 1 or settle_frames < 0:
             raise ValueError("motion_frames must be >= 1 and settle_frames >= 0")
         self.render_mode = render_mode
         self.motion_frames = int(motion_frames)
         self.settle_frames = int(settle_frames)
+        self.boxes = boxes
         self.camera = Camera(width=int(render_size[0]), height=int(render_size[1]))
         self._scene = TabletopScene(self.camera)
         self._build(self._scene)
         self._last_frame: RenderedFrame | None = None
+        """The last rendered frame; None after the scene moved without rendering."""
+        self._last_detections: list[Detection] | None = None
         self._status: list[bool] = [False] * len(self.subgoals)
 
     # --- the subclass interface -------------------------------------------------
@@ -108,13 +121,14 @@ class TabletopEnv(gymnasium.Env[np.ndarray, Any]):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         self._layout(self.np_random)
-        self._last_frame = self._scene.render()
+        self._last_frame = None
+        self._last_detections = self._detect()
         self._status = [bool(v) for v in self._subgoal_status()]
-        info = {"detections": [self._last_frame.detections], "subgoals_gt": list(self._status)}
+        info = {"detections": [self._last_detections], "subgoals_gt": list(self._status)}
         return self._observe(), info
 
     def step(self, action: Any):
-        if self._last_frame is None:
+        if self._last_detections is None:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         if isinstance(self.action_space, gymnasium.spaces.MultiDiscrete):
             action = np.asarray(action, dtype=self.action_space.dtype)
@@ -142,6 +156,14 @@ class TabletopEnv(gymnasium.Env[np.ndarray, Any]):
             self._last_frame = self._scene.render()
         return self._last_frame.rgb.copy()
 
+    def _detect(self) -> list[Detection]:
+        """The boxes of the scene as it stands: rendered (mask) or projected."""
+        if self.boxes == "projected":
+            self._last_frame = None
+            return self._scene.projected_boxes()
+        self._last_frame = self._scene.render()
+        return self._last_frame.detections
+
     def close(self) -> None:
         self._scene.close()
 
@@ -156,14 +178,14 @@ class TabletopEnv(gymnasium.Env[np.ndarray, Any]):
         """Renders the primitive's motion frames, then repeats the resting frame; a
         skill that moves nothing repeats the unchanged frame throughout."""
         assert len(primitive.frames) in (0, self.motion_frames), primitive.description
-        assert self._last_frame is not None
+        assert self._last_detections is not None
         frames = []
         for update in primitive.frames:
             update()
-            self._last_frame = self._scene.render()
-            frames.append(self._last_frame.detections)
+            self._last_detections = self._detect()
+            frames.append(self._last_detections)
         while len(frames) < self.frames_per_step:
-            frames.append(list(self._last_frame.detections))
+            frames.append(list(self._last_detections))
         return frames
 
     def _lift_frames(self, body: int, height: float) -> list[Callable[[], None]]:

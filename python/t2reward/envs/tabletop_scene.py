@@ -18,6 +18,14 @@ from .bowl_mesh import BowlShape
 from .cabinet_urdf import CabinetShape
 from .camera import Camera
 from .colors import rgba
+from .projected_boxes import (
+    Enclosure,
+    PinholeProjection,
+    box_corners,
+    cover_stacked,
+    project_boxes,
+    rotation_from_quaternion,
+)
 
 CUBE_SIZE = 0.04
 """Edge of every cube, metres (CLIPort's blocks)."""
@@ -62,8 +70,15 @@ class TabletopScene:
         self.camera = camera
         self._client = p.connect(p.DIRECT)
         self._labels: dict[int, str] = {}
+        self._hulls: dict[int, np.ndarray] = {}
+        """Hull points of each labelled part, in its body's (or link's) frame."""
+        self._box_hulls: set[int] = set()
+        """Parts whose hull is made of boxes (8 corners each, in order)."""
+        self._enclosures: dict[int, Enclosure] = {}
+        """Cabinets by body: what is inside them is hidden."""
         self._view = camera.view_matrix
         self._projection = camera.projection_matrix
+        self._pinhole = PinholeProjection(self._view, self._projection, camera.width, camera.height)
         (x0, x1), (y0, y1) = TABLE_EXTENT
         table = p.createVisualShape(
             p.GEOM_BOX,
@@ -94,9 +109,30 @@ class TabletopScene:
         the position of its body's base)."""
         return {name: self.position(value & ((1 << 24) - 1)) for value, name in self._labels.items()}
 
-    def label(self, body: int, name: str, link: int = -1) -> None:
-        """Reports ``body``'s ``link`` as ``name`` in detections."""
-        self._labels[segment_value(body, link)] = name
+    def label(self, body: int, name: str, link: int = -1, hull: np.ndarray | None = None) -> None:
+        """Reports ``body``'s ``link`` as ``name`` in detections. ``hull`` holds points
+        (in the link's frame) whose convex hull is the part's shape, for boxes made
+        without rendering; without it, the corners of the part's visual boxes."""
+        value = segment_value(body, link)
+        self._labels[value] = name
+        if hull is None:
+            self._hulls[value] = self._visual_box_corners(body, link)
+            self._box_hulls.add(value)
+        else:
+            self._hulls[value] = np.asarray(hull, dtype=float)
+
+    def _visual_box_corners(self, body: int, link: int) -> np.ndarray:
+        corners = []
+        for shape in p.getVisualShapeData(body, physicsClientId=self._client):
+            if shape[1] != link:
+                continue
+            if shape[2] != p.GEOM_BOX:
+                raise ValueError(f"body {body} link {link}: give the hull of a non-box visual shape")
+            rotation = rotation_from_quaternion(shape[6])
+            corners.append(box_corners(np.asarray(shape[3]) / 2.0) @ rotation.T + np.asarray(shape[5]))
+        if not corners:
+            raise ValueError(f"body {body} link {link} has no visual shape")
+        return np.concatenate(corners)
 
     def add_cube(self, label: str, color: str) -> int:
         half = [CUBE_SIZE / 2.0] * 3
@@ -114,7 +150,7 @@ class TabletopScene:
                 p.GEOM_MESH, fileName=str(mesh), rgbaColor=rgba(color), physicsClientId=self._client
             )
         body = p.createMultiBody(0.0, -1, visual, [0.0, 0.0, 0.0], physicsClientId=self._client)
-        self.label(body, label)
+        self.label(body, label, hull=np.unique(shape.triangles().reshape(-1, 3), axis=0))
         return body
 
     def add_tray(self, label: str, color: str, shape: TrayShape) -> int:
@@ -147,6 +183,15 @@ class TabletopScene:
                 str(urdf), [position[0], position[1], 0.0], useFixedBase=True, physicsClientId=self._client
             )
         self.label(body, drawer_label, link=0)
+        t = shape.panel
+        # The top edge of the drawer's front panel (cabinet_urdf: from 2 t to h - t).
+        door_top = shape.height - t
+        door_x = shape.front
+        self._enclosures[body] = Enclosure(
+            (-(shape.depth / 2.0 - t), -(shape.width / 2.0 - t), t),
+            (shape.front, shape.width / 2.0 - t, shape.height - t),
+            door_edge=[(door_x, -(shape.width / 2.0 - t), door_top), (door_x, shape.width / 2.0 - t, door_top)],
+        )
         return body
 
     def set_position(self, body: int, position: np.ndarray | tuple[float, float, float]) -> None:
@@ -163,6 +208,59 @@ class TabletopScene:
 
     def joint(self, body: int, joint: int) -> float:
         return float(p.getJointState(body, joint, physicsClientId=self._client)[0])
+
+    def _pose(self, value: int) -> tuple[np.ndarray, np.ndarray]:
+        """World position and rotation of a labelled part's frame."""
+        body, link = value & ((1 << 24) - 1), (value >> 24) - 1
+        if link < 0:
+            pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=self._client)
+        else:
+            state = p.getLinkState(body, link, physicsClientId=self._client)
+            pos, orn = state[4], state[5]
+        return np.asarray(pos, dtype=float), rotation_from_quaternion(orn)
+
+    def projected_boxes(self) -> list[Detection]:
+        """The labelled objects' boxes from their posed hulls, without rendering
+        (``projected_boxes`` module: whole objects, occlusion not applied)."""
+        extents: dict[int, np.ndarray] = {}
+        boxed: dict[int, np.ndarray] = {}
+        depths: dict[int, float] = {}
+        eye = np.asarray(self.camera.eye, dtype=float)
+        for value, hull in self._hulls.items():
+            position, rotation = self._pose(value)
+            points = hull @ rotation.T + position
+            if value in self._box_hulls and len(hull) == 8:
+                depths[value] = float(np.linalg.norm(points.mean(axis=0) - eye))
+            if self._enclosures and value in self._box_hulls:
+                boxed[value] = points.reshape(-1, 8, 3)
+            else:
+                extents[value] = self._pinhole.extent(points)[None]
+        if boxed:
+            # The scenes have one cabinet at most; a second would need the pieces the
+            # first leaves visible kept in 3D.
+            body, enclosure = next(iter(self._enclosures.items()))
+            values = list(boxed)
+            counts = [len(boxed[v]) for v in values]
+            part = np.repeat(np.arange(len(values)), counts)
+            own = np.repeat([v == segment_value(body, 0) for v in values], counts)
+            seen, owner = enclosure.visible_extents(
+                np.concatenate([boxed[v] for v in values]),
+                self._pose(segment_value(body)),
+                self._pinhole,
+                self._door(body, enclosure),
+                own,
+            )
+            for i, value in enumerate(values):
+                extents[value] = seen[part[owner] == i]
+        cover_stacked(extents, depths)
+        return project_boxes(self._pinhole, extents, self._labels)
+
+    def _door(self, body: int, enclosure: Enclosure) -> np.ndarray | None:
+        """The cabinet's door edge (its drawer's front panel) in world coordinates."""
+        if enclosure.door_edge is None:
+            return None
+        position, rotation = self._pose(segment_value(body, 0))
+        return enclosure.door_edge @ rotation.T + position
 
     def render(self) -> RenderedFrame:
         width, height, rgba_px, _, mask = p.getCameraImage(
