@@ -102,15 +102,7 @@ class T2RewardWrapper(gymnasium.Wrapper):
         obs, info = self.env.reset(seed=seed, options=options)
         frames = info.get("detections") or [[]]
         task = self._task_text()
-        self._episode = self.client.open_episode(
-            cast(np.ndarray, self.env.render()),
-            task,
-            frames[0],
-            labels=self._labels,
-            vlm_backend=self._vlm_backend,
-            timeout=self._open_timeout,
-            **self._filter_options,
-        )
+        self._episode = self._open_episode(task, frames[0])
         self._stream = self._episode.stream()
         self.subgoals = self._episode.subgoals
         h0 = [1.0 if s.initially_satisfied else 0.0 for s in self._episode.plan.subgoals]
@@ -120,6 +112,19 @@ class T2RewardWrapper(gymnasium.Wrapper):
             self.trace = EpisodeTrace(task=task, subgoals=list(self.subgoals), gt_subgoals=gt_subgoals)
             self.trace.frames.append(TraceFrame(0, h0, subgoals_gt=info.get("subgoals_gt")))
         return obs, info
+
+    def _open_episode(self, task: str, initial: list) -> Episode:
+        """Opens the service's episode on the env's current image; a subclass may
+        open it otherwise (with plan overrides, say)."""
+        return self.client.open_episode(
+            cast(np.ndarray, self.env.render()),
+            task,
+            initial,
+            labels=self._labels,
+            vlm_backend=self._vlm_backend,
+            timeout=self._open_timeout,
+            **self._filter_options,
+        )
 
     def step(self, action: Any):
         if self._stream is None:
