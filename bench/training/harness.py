@@ -26,7 +26,7 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from t2reward.envs import SCENES  # noqa: E402
-from t2reward.server_process import ServerProcess, find_binary  # noqa: E402
+from tools.server_process import ServerProcess, find_binary  # noqa: E402
 
 from .report import write_report  # noqa: E402
 from .run import RunResult, train  # noqa: E402
