@@ -59,9 +59,9 @@ pub struct NoisyNeighbour {
     tasks: Vec<JoinHandle<()>>,
 }
 
-/// OpenEpisode of the costly episode.
-fn open_request() -> pb::OpenEpisodeRequest {
-    let detection = |label: &str, x: f32| pb::Detection {
+/// A 30 px box of `label` with its left edge at `x`.
+fn detection(label: &str, x: f32) -> pb::Detection {
+    pb::Detection {
         label: label.into(),
         r#box: Some(pb::BoundingBox {
             x1: x,
@@ -70,7 +70,11 @@ fn open_request() -> pb::OpenEpisodeRequest {
             y2: 330.0,
         }),
         score: 0.9,
-    };
+    }
+}
+
+/// OpenEpisode of the costly episode.
+fn open_request() -> pb::OpenEpisodeRequest {
     pb::OpenEpisodeRequest {
         task: "Put the red cube in the red bowl".into(),
         image_size: Some(pb::ImageSize {
@@ -102,16 +106,6 @@ fn open_request() -> pb::OpenEpisodeRequest {
 /// Frame `index`: the cube sweeping across the image.
 fn frame(index: u64) -> pb::Frame {
     let x = 20.0 + (index % 500) as f32;
-    let detection = |label: &str, x: f32| pb::Detection {
-        label: label.into(),
-        r#box: Some(pb::BoundingBox {
-            x1: x,
-            y1: 300.0,
-            x2: x + 30.0,
-            y2: 330.0,
-        }),
-        score: 0.9,
-    };
     pb::Frame {
         index,
         detections: vec![detection("red cube", x), detection("red bowl", 400.0)],
