@@ -20,8 +20,13 @@ from .v1 import reward_pb2 as pb
 from .v1 import reward_pb2_grpc
 
 DEFAULT_TIMEOUT = 60.0
-"""Seconds a unary call may take unless told otherwise (OpenEpisode runs the VLM
-setup, which takes seconds per query)."""
+"""Seconds a unary call other than OpenEpisode and Recheck may take unless told
+otherwise."""
+
+DEFAULT_SETUP_TIMEOUT = 300.0
+"""Seconds OpenEpisode and Recheck may take unless told otherwise: they run VLM
+queries, which a local server answering one request at a time can take minutes for.
+It matches the server's own bound on a setup (``episodes.setup_timeout``)."""
 
 
 class _ClientDefault(enum.Enum):
@@ -34,6 +39,9 @@ CLIENT_TIMEOUT = _ClientDefault.TIMEOUT
 Timeout = float | None | _ClientDefault
 """Seconds, None for no deadline, or CLIENT_TIMEOUT."""
 
+SETUP_METHODS = frozenset({"OpenEpisode", "Recheck"})
+"""The calls that wait for the VLM, held to ``Client.setup_timeout``."""
+
 
 class Client:
     """Connects to a t2reward server.
@@ -42,7 +50,8 @@ class Client:
     <token>`` on every call. TLS is used when ``root_certificates`` (PEM bytes or a
     path) is given or ``tls=True`` (system roots); ``tls_server_name`` overrides the
     name checked against the server's certificate. ``timeout`` is the default
-    deadline of unary calls in seconds (None: no deadline); every method also takes
+    deadline of unary calls in seconds (None: no deadline), and ``setup_timeout``
+    that of OpenEpisode and Recheck, which wait for the VLM; every method also takes
     its own ``timeout``.
     """
 
@@ -55,10 +64,12 @@ class Client:
         tls: bool = False,
         tls_server_name: str | None = None,
         timeout: float | None = DEFAULT_TIMEOUT,
+        setup_timeout: float | None = DEFAULT_SETUP_TIMEOUT,
         options: Sequence[tuple[str, Any]] = (),
     ):
         self.address = address
         self.timeout = timeout
+        self.setup_timeout = setup_timeout
         self._metadata: tuple[tuple[str, str], ...] = (("authorization", f"Bearer {token}"),) if token else ()
         channel_options = list(options)
         if tls_server_name:
@@ -76,12 +87,15 @@ class Client:
 
     # --- plumbing -------------------------------------------------------------------
 
-    def _deadline(self, timeout: Timeout) -> float | None:
-        return self.timeout if timeout is CLIENT_TIMEOUT else timeout
+    def _deadline(self, timeout: Timeout, method: str = "") -> float | None:
+        if timeout is not CLIENT_TIMEOUT:
+            return timeout
+        return self.setup_timeout if method in SETUP_METHODS else self.timeout
 
     def _unary(self, method: str, request: Any, timeout: Timeout) -> Any:
         try:
-            return getattr(self._stub, method)(request, timeout=self._deadline(timeout), metadata=self._metadata)
+            deadline = self._deadline(timeout, method)
+            return getattr(self._stub, method)(request, timeout=deadline, metadata=self._metadata)
         except grpc.RpcError as error:
             raise from_rpc_error(error) from None
 

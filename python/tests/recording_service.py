@@ -27,6 +27,8 @@ class RecordingRewardService(reward_pb2_grpc.RewardServiceServicer):
         self.closed: list[str] = []
         self.closed_frames: dict[str, int] = {}
         self.calls: list[str] = []
+        self.time_remaining: dict[str, float | None] = {}
+        """Per method, the seconds its last call had left when it arrived."""
         self.stream_gate = threading.Event()
         self.stream_gate.set()
         self._last_index: dict[str, int] = {}
@@ -37,6 +39,7 @@ class RecordingRewardService(reward_pb2_grpc.RewardServiceServicer):
         with self._lock:
             self.calls.append(method)
             self.metadata.append(metadata)
+            self.time_remaining[method] = context.time_remaining()
         if self.token is not None and metadata.get("authorization") != f"Bearer {self.token}":
             context.abort(grpc.StatusCode.UNAUTHENTICATED, "missing or wrong bearer token")
 

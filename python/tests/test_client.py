@@ -180,6 +180,20 @@ def test_a_call_past_its_deadline_is_deadline_exceeded(client, service):
     assert time.monotonic() - started < 1.5  # did not wait for the 2 s answer
 
 
+def test_setup_calls_wait_for_the_vlm_longer_than_other_calls(address, service):
+    with t2reward.Client(address, token="s3cret", timeout=5.0, setup_timeout=120.0) as client:
+        episode = client.open_episode(image(), "Put the red cube in the red bowl", plan=PLAN)
+        client.get_episode(episode.id)
+        # (The deadline travels rounded, so a little over its value may arrive.)
+        assert 60.0 < service.time_remaining["OpenEpisode"] <= 121.0
+        assert service.time_remaining["GetEpisode"] <= 6.0
+        # A call's own timeout wins over both.
+        client.get_episode(episode.id, timeout=30.0)
+        assert 6.0 < service.time_remaining["GetEpisode"] <= 31.0
+    # By default a setup may take as long as the server's own bound on one.
+    assert t2reward.Client(address).setup_timeout == 300.0
+
+
 def test_no_server_is_unavailable():
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
