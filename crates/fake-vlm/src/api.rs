@@ -213,6 +213,22 @@ async fn respond(
             format!("rejected request with {credentials}"),
         )
             .into_response(),
+        Some(Fault::ContextOverflow) => (
+            StatusCode::BAD_REQUEST,
+            "This model's maximum context length is 4096 tokens. However, you requested \
+             5143 tokens (4119 in the messages, 1024 in the completion).",
+        )
+            .into_response(),
+        Some(Fault::Truncated) => {
+            let mut body = envelope(&answer());
+            if let Some(reason) = body.pointer_mut("/choices/0/finish_reason") {
+                *reason = json!("length");
+            }
+            if let Some(reason) = body.pointer_mut("/stop_reason") {
+                *reason = json!("max_tokens");
+            }
+            Json(body).into_response()
+        }
     }
 }
 

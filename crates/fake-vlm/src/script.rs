@@ -26,6 +26,12 @@ pub enum Fault {
     /// Answer 400 repeating the request's credentials (Authorization or x-api-key), as
     /// a carelessly logging proxy does.
     EchoCredentials,
+    /// Answer 400 as vLLM does when the prompt and `max_tokens` exceed the model's
+    /// context.
+    ContextOverflow,
+    /// Answer normally, but marked as cut at the token limit (`finish_reason:
+    /// "length"`, `stop_reason: "max_tokens"`).
+    Truncated,
 }
 
 /// The fake's behaviour; change it between calls with

@@ -52,7 +52,7 @@ impl AnthropicBackend {
         })
     }
 
-    fn body(&self, query: &VlmQuery) -> Value {
+    fn body(&self, query: &VlmQuery, max_tokens: u32) -> Value {
         let mut content = Vec::with_capacity(2);
         if let Some(image) = &query.image {
             content.push(json!({
@@ -63,7 +63,7 @@ impl AnthropicBackend {
         content.push(json!({"type": "text", "text": query.user}));
         let mut body = json!({
             "model": self.model,
-            "max_tokens": self.max_tokens,
+            "max_tokens": max_tokens,
             "temperature": 0,
             "messages": [{"role": "user", "content": content}],
         });
@@ -74,16 +74,30 @@ impl AnthropicBackend {
     }
 
     async fn ask(&self, query: &VlmQuery) -> Result<String, VlmError> {
-        let response = self
-            .transport
-            .post_json(&self.url, &self.headers, &self.body(query))
-            .await?;
-        answer_text(&response).ok_or_else(|| VlmError::Malformed {
+        // A truncated answer is asked again once with twice the room, then reported;
+        // it is never parsed as if it were whole.
+        let retried_with = self.max_tokens.saturating_mul(2);
+        for max_tokens in [self.max_tokens, retried_with] {
+            let response = self
+                .transport
+                .post_json(&self.url, &self.headers, &self.body(query, max_tokens))
+                .await?;
+            if response.pointer("/stop_reason").and_then(Value::as_str) == Some("max_tokens") {
+                tracing::debug!(backend = NAME, max_tokens, "answer cut at the token limit");
+                continue;
+            }
+            return answer_text(&response).ok_or_else(|| VlmError::Malformed {
+                backend: NAME,
+                message: format!(
+                    "no text block in content of {}",
+                    crate::error::quote(&response.to_string(), 200)
+                ),
+            });
+        }
+        Err(VlmError::Truncated {
             backend: NAME,
-            message: format!(
-                "no text block in content of {}",
-                crate::error::quote(&response.to_string(), 200)
-            ),
+            max_tokens: self.max_tokens,
+            retried_with,
         })
     }
 }

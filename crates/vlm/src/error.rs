@@ -55,13 +55,29 @@ pub enum VlmError {
         timeout: Duration,
         attempts: u32,
     },
-    /// An HTTP error status (429 and 5xx only after the retries).
-    #[error("{backend} answered HTTP {status} after {attempts} attempt(s): {body}")]
+    /// An HTTP error status (429 and 5xx only after the retries). A 4xx is a refusal
+    /// of the request ([`Refusal`]): the server's VLM settings, not the model, are at
+    /// fault, and the message says which setting to check.
+    #[error(
+        "{backend} answered HTTP {status} after {attempts} attempt(s){hint}: {body}",
+        hint = Refusal::hint_for(*.status, .body)
+    )]
     Status {
         backend: &'static str,
         status: u16,
         attempts: u32,
         body: String,
+    },
+    /// The answer stopped at the token limit, also when asked again with twice the
+    /// room: a truncated answer is never parsed.
+    #[error(
+        "{backend} cut its answer at the token limit ({max_tokens} tokens, asked again \
+         with {retried_with}); raise vlm.max_tokens"
+    )]
+    Truncated {
+        backend: &'static str,
+        max_tokens: u32,
+        retried_with: u32,
     },
     /// A 2xx answer without the expected JSON shape.
     #[error("{backend} sent a malformed response: {message}")]
@@ -107,7 +123,82 @@ fn circuit_open_message(backend: &str, failures: u32, retry_in: Option<Duration>
     )
 }
 
+/// Why a VLM refused a request outright (an HTTP 4xx other than 429): a wrong key, a
+/// wrong model or URL, a prompt over the model's context. Retrying cannot help, and it
+/// says nothing of the model's answers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Refusal {
+    Unauthenticated,
+    ModelNotFound,
+    ContextTooLong,
+    Rejected,
+}
+
+impl Refusal {
+    /// The refusal an HTTP status and its body mean, if any.
+    pub fn of(status: u16, body: &str) -> Option<Self> {
+        let lower = body.to_ascii_lowercase();
+        let context = [
+            "context length",
+            "context window",
+            "maximum context",
+            "too long",
+            "max_model_len",
+            "too many tokens",
+            "prompt is too long",
+        ];
+        match status {
+            401 | 403 => Some(Self::Unauthenticated),
+            404 => Some(Self::ModelNotFound),
+            413 => Some(Self::ContextTooLong),
+            400..=499 if status != 429 && context.iter().any(|c| lower.contains(c)) => {
+                Some(Self::ContextTooLong)
+            }
+            400..=499 if status != 429 => Some(Self::Rejected),
+            _ => None,
+        }
+    }
+
+    /// The error kind a client sees.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Self::Unauthenticated => "vlm_unauthenticated",
+            Self::ModelNotFound => "vlm_model_not_found",
+            Self::ContextTooLong => "vlm_context_too_long",
+            Self::Rejected => "vlm_request_rejected",
+        }
+    }
+
+    /// What to check, for the message.
+    pub const fn hint(self) -> &'static str {
+        match self {
+            Self::Unauthenticated => "the VLM refused the API key: check T2REWARD_VLM_API_KEY",
+            Self::ModelNotFound => {
+                "the VLM knows no such model or path: check vlm.model, and that vlm.base_url \
+                 ends where /chat/completions (or /messages) begins, e.g. with /v1"
+            }
+            Self::ContextTooLong => {
+                "the prompt and the answer's token limit do not fit the model's context: \
+                 serve the model with a longer context, or lower vlm.max_tokens"
+            }
+            Self::Rejected => "the VLM rejected the request as malformed for it",
+        }
+    }
+
+    fn hint_for(status: u16, body: &str) -> String {
+        Self::of(status, body).map_or_else(String::new, |r| format!(" ({})", r.hint()))
+    }
+}
+
 impl VlmError {
+    /// Why the VLM refused the request, if it did.
+    pub fn refusal(&self) -> Option<Refusal> {
+        match self {
+            VlmError::Status { status, body, .. } => Refusal::of(*status, body),
+            _ => None,
+        }
+    }
+
     /// The kind the server maps to a status code.
     pub fn kind(&self) -> ErrorKind {
         match self {
@@ -116,9 +207,14 @@ impl VlmError {
             VlmError::Status { status, .. } if *status == 429 || *status >= 500 => {
                 ErrorKind::Unavailable
             }
-            VlmError::Status { .. } | VlmError::Malformed { .. } | VlmError::Cassette { .. } => {
-                ErrorKind::Internal
+            // The server's VLM settings are wrong for this backend.
+            VlmError::Status { status, .. } if (400..500).contains(status) => {
+                ErrorKind::FailedPrecondition
             }
+            VlmError::Status { .. }
+            | VlmError::Malformed { .. }
+            | VlmError::Truncated { .. }
+            | VlmError::Cassette { .. } => ErrorKind::Internal,
             VlmError::ReplayMiss { .. } => ErrorKind::FailedPrecondition,
             VlmError::CircuitOpen { .. } => ErrorKind::Unavailable,
         }
@@ -131,6 +227,7 @@ impl VlmError {
             VlmError::Unreachable { .. } | VlmError::Timeout { .. } => true,
             VlmError::Status { status, .. } => *status == 429 || *status >= 500,
             VlmError::Malformed { .. }
+            | VlmError::Truncated { .. }
             | VlmError::ReplayMiss { .. }
             | VlmError::Cassette { .. }
             | VlmError::CircuitOpen { .. } => false,
@@ -144,6 +241,7 @@ impl VlmError {
             VlmError::Timeout { .. } => "timeout",
             VlmError::Status { .. } => "http_status",
             VlmError::Malformed { .. } => "malformed",
+            VlmError::Truncated { .. } => "truncated",
             VlmError::ReplayMiss { .. } => "replay_miss",
             VlmError::Cassette { .. } => "cassette",
             VlmError::CircuitOpen { .. } => "circuit_open",
@@ -209,6 +307,18 @@ pub enum SetupError {
 }
 
 impl SetupError {
+    /// The kind of error a client sees when it is more specific than [`Self::kind`]:
+    /// a refusal by the VLM, or an answer cut at the token limit.
+    pub fn specific_kind(&self) -> Option<&'static str> {
+        match self {
+            SetupError::Backend { source, .. } => match source {
+                VlmError::Truncated { .. } => Some("vlm_answer_truncated"),
+                other => other.refusal().map(Refusal::as_str),
+            },
+            _ => None,
+        }
+    }
+
     /// The kind the server maps to a status code.
     pub fn kind(&self) -> ErrorKind {
         match self {
@@ -267,7 +377,24 @@ mod tests {
         };
         assert_eq!(status(429).kind(), ErrorKind::Unavailable);
         assert_eq!(status(503).kind(), ErrorKind::Unavailable);
-        assert_eq!(status(400).kind(), ErrorKind::Internal);
+        assert_eq!(status(400).kind(), ErrorKind::FailedPrecondition);
+        assert_eq!(status(401).refusal(), Some(Refusal::Unauthenticated));
+        assert_eq!(status(404).refusal(), Some(Refusal::ModelNotFound));
+        assert_eq!(status(429).refusal(), None);
+        assert_eq!(status(500).refusal(), None);
+        assert!(!status(401).is_outage() && !status(404).is_outage());
+        let overflow = VlmError::Status {
+            backend: "openai",
+            status: 400,
+            attempts: 1,
+            body: "This model's maximum context length is 4096 tokens".into(),
+        };
+        assert_eq!(overflow.refusal(), Some(Refusal::ContextTooLong));
+        assert!(
+            overflow.to_string().contains("lower vlm.max_tokens"),
+            "{overflow}"
+        );
+        assert_eq!(status(422).refusal(), Some(Refusal::Rejected));
     }
 
     #[test]

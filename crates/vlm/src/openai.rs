@@ -49,7 +49,7 @@ impl OpenAiBackend {
         })
     }
 
-    fn body(&self, query: &VlmQuery) -> Value {
+    fn body(&self, query: &VlmQuery, max_tokens: u32) -> Value {
         let mut messages = Vec::with_capacity(2);
         if let Some(system) = &query.system {
             messages.push(json!({"role": "system", "content": system}));
@@ -63,21 +63,39 @@ impl OpenAiBackend {
             "model": self.model,
             "messages": messages,
             "temperature": 0,
-            "max_tokens": self.max_tokens,
+            "max_tokens": max_tokens,
         })
     }
 
     async fn ask(&self, query: &VlmQuery) -> Result<String, VlmError> {
-        let response = self
-            .transport
-            .post_json(&self.url, &self.headers, &self.body(query))
-            .await?;
-        answer_text(&response).ok_or_else(|| VlmError::Malformed {
+        // A truncated answer is asked again once with twice the room, then reported;
+        // it is never parsed as if it were whole.
+        let retried_with = self.max_tokens.saturating_mul(2);
+        for max_tokens in [self.max_tokens, retried_with] {
+            let response = self
+                .transport
+                .post_json(&self.url, &self.headers, &self.body(query, max_tokens))
+                .await?;
+            if response
+                .pointer("/choices/0/finish_reason")
+                .and_then(Value::as_str)
+                == Some("length")
+            {
+                tracing::debug!(backend = NAME, max_tokens, "answer cut at the token limit");
+                continue;
+            }
+            return answer_text(&response).ok_or_else(|| VlmError::Malformed {
+                backend: NAME,
+                message: format!(
+                    "no choices[0].message.content in {}",
+                    crate::error::quote(&response.to_string(), 200)
+                ),
+            });
+        }
+        Err(VlmError::Truncated {
             backend: NAME,
-            message: format!(
-                "no choices[0].message.content in {}",
-                crate::error::quote(&response.to_string(), 200)
-            ),
+            max_tokens: self.max_tokens,
+            retried_with,
         })
     }
 }

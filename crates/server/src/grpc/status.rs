@@ -51,13 +51,13 @@ pub fn kind(error: &ServiceError) -> &'static str {
         ServiceError::MessageTooLarge(_) => "message_too_large",
         ServiceError::InvalidArgument { .. } => "invalid_argument",
         ServiceError::InvalidFrame { .. } => "invalid_frame",
-        ServiceError::Setup(error) => match error.kind() {
+        ServiceError::Setup(error) => error.specific_kind().unwrap_or(match error.kind() {
             SetupErrorKind::Unavailable => "vlm_unavailable",
             SetupErrorKind::DeadlineExceeded => "setup_deadline_exceeded",
             SetupErrorKind::Internal => "vlm_answer_unusable",
             SetupErrorKind::InvalidArgument => "invalid_plan",
             SetupErrorKind::FailedPrecondition => "vlm_not_prepared",
-        },
+        }),
         ServiceError::Aborted(_) => "aborted",
         ServiceError::Draining => "draining",
         ServiceError::Internal(_) => "internal",

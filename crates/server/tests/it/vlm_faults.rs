@@ -115,6 +115,46 @@ const FAULTS: &[FaultCase] = &[
         requests: None,
     },
     FaultCase {
+        name: "a refused API key is FAILED_PRECONDITION naming the key, tried once",
+        config: |_| {},
+        fault: |s| s.outage = Some(Fault::Status(401)),
+        deadline: DEADLINE,
+        code: Code::FailedPrecondition,
+        kind: "vlm_unauthenticated",
+        says: &["answered HTTP 401", "check T2REWARD_VLM_API_KEY"],
+        requests: Some(1),
+    },
+    FaultCase {
+        name: "an unknown model or path is FAILED_PRECONDITION naming the settings",
+        config: |_| {},
+        fault: |s| s.outage = Some(Fault::Status(404)),
+        deadline: DEADLINE,
+        code: Code::FailedPrecondition,
+        kind: "vlm_model_not_found",
+        says: &["answered HTTP 404", "check vlm.model", "/v1"],
+        requests: Some(1),
+    },
+    FaultCase {
+        name: "a prompt over the model's context is FAILED_PRECONDITION saying so",
+        config: |_| {},
+        fault: |s| s.outage = Some(Fault::ContextOverflow),
+        deadline: DEADLINE,
+        code: Code::FailedPrecondition,
+        kind: "vlm_context_too_long",
+        says: &["maximum context length is 4096", "lower vlm.max_tokens"],
+        requests: Some(1),
+    },
+    FaultCase {
+        name: "an answer cut at the token limit is asked again with more room, then reported",
+        config: |_| {},
+        fault: |s| s.outage = Some(Fault::Truncated),
+        deadline: DEADLINE,
+        code: Code::Internal,
+        kind: "vlm_answer_truncated",
+        says: &["cut its answer at the token limit (1024 tokens, asked again with 2048)"],
+        requests: Some(2),
+    },
+    FaultCase {
         name: "a wrong number of batched answers ends with INTERNAL quoting it",
         config: |c| c.vlm.vqa_mode = t2reward_vlm::config::VqaMode::Batched,
         fault: |s| s.batched_answers = Some(5),
@@ -193,7 +233,7 @@ async fn credentials_an_upstream_echoes_are_redacted() {
         .vlm
         .script(|s| s.outage = Some(Fault::EchoCredentials));
     let message = scene
-        .open_fails(DEADLINE, Code::Internal, "vlm_answer_unusable")
+        .open_fails(DEADLINE, Code::FailedPrecondition, "vlm_request_rejected")
         .await;
     assert!(
         message.contains("rejected request with authorization: "),

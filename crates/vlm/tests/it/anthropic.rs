@@ -4,7 +4,7 @@
 use crate::common;
 
 use common::scene;
-use t2reward_fake_vlm::{ANTHROPIC_KEY, FakeStage, FakeVlm, MODEL};
+use t2reward_fake_vlm::{ANTHROPIC_KEY, FakeStage, FakeVlm, Fault, MODEL};
 use t2reward_vlm::api_key::ApiKey;
 use t2reward_vlm::config::{BackendKind, VlmConfig, VlmConfigError};
 
@@ -53,6 +53,19 @@ async fn a_wrong_key_is_rejected_and_not_retried() {
     assert!(err.to_string().contains("HTTP 400"), "{err}");
     assert!(!err.to_string().contains("wrong"), "the key leaked: {err}");
     assert_eq!(vlm.violations().len(), 1);
+}
+
+#[tokio::test]
+async fn an_answer_stopped_at_max_tokens_is_asked_again_then_reported() {
+    let vlm = FakeVlm::start().await;
+    vlm.script(|s| s.outage = Some(Fault::Truncated));
+    let planner = config(&vlm.anthropic_url())
+        .build_planner_with_key(Some(ApiKey::new(ANTHROPIC_KEY)))
+        .unwrap();
+    let err = planner.plan(&scene::request()).await.unwrap_err();
+    assert_eq!(err.specific_kind(), Some("vlm_answer_truncated"), "{err}");
+    assert!(err.to_string().contains("asked again with 2048"), "{err}");
+    assert_eq!(vlm.requests(), 2);
 }
 
 #[test]
