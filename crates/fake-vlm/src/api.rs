@@ -29,9 +29,23 @@ pub(crate) async fn openai(
     if body["model"] != MODEL {
         return violation(&shared, format!("model {}", body["model"]));
     }
-    if body["temperature"] != 0 || !body["max_tokens"].is_u64() {
-        return violation(&shared, "temperature 0 and max_tokens expected".into());
-    }
+    // Exactly one of the two length fields, as OpenAI's API takes either.
+    let token_limit = match (
+        body["max_tokens"].as_u64(),
+        body["max_completion_tokens"].as_u64(),
+    ) {
+        (Some(n), None) => ("max_tokens", n),
+        (None, Some(n)) => ("max_completion_tokens", n),
+        _ => {
+            return violation(
+                &shared,
+                "one of max_tokens and max_completion_tokens expected".into(),
+            );
+        }
+    };
+    let Some(temperature) = body["temperature"].as_f64() else {
+        return violation(&shared, "a numeric temperature expected".into());
+    };
     let Some(messages) = body["messages"].as_array() else {
         return violation(&shared, "no messages".into());
     };
@@ -71,6 +85,8 @@ pub(crate) async fn openai(
         system,
         user: text,
         has_image: !images.is_empty(),
+        token_limit,
+        temperature,
     };
     respond(&shared, call, credentials(&headers, "authorization"), |answer| {
         json!({
@@ -99,8 +115,13 @@ pub(crate) async fn anthropic(
     {
         return violation(&shared, "anthropic-version".into());
     }
-    if body["model"] != MODEL || !body["max_tokens"].is_u64() {
-        return violation(&shared, "model and max_tokens expected".into());
+    let (Some(max_tokens), Some(temperature)) =
+        (body["max_tokens"].as_u64(), body["temperature"].as_f64())
+    else {
+        return violation(&shared, "max_tokens and temperature expected".into());
+    };
+    if body["model"] != MODEL {
+        return violation(&shared, format!("model {}", body["model"]));
     }
     let system = body["system"].as_str().unwrap_or("").to_owned();
     let content = body["messages"][0]["content"]
@@ -129,6 +150,8 @@ pub(crate) async fn anthropic(
         system,
         user: text,
         has_image,
+        token_limit: ("max_tokens", max_tokens),
+        temperature,
     };
     respond(
         &shared,

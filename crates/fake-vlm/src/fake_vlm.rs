@@ -23,6 +23,9 @@ pub struct Call {
     pub system: String,
     pub user: String,
     pub has_image: bool,
+    /// The answer-length field the request used and its value.
+    pub token_limit: (&'static str, u64),
+    pub temperature: f64,
 }
 
 /// State shared by the handlers and the handle.

@@ -6,7 +6,7 @@ use reqwest::header::{HeaderMap, HeaderName, HeaderValue};
 use serde_json::{Value, json};
 
 use crate::api_key::ApiKey;
-use crate::backend::VlmBackend;
+use crate::backend::{Sampling, VlmBackend};
 use crate::error::VlmError;
 use crate::http_transport::HttpTransport;
 use crate::query::VlmQuery;
@@ -20,7 +20,7 @@ pub const ANTHROPIC_VERSION: &str = "2023-06-01";
 pub struct AnthropicBackend {
     url: String,
     model: String,
-    max_tokens: u32,
+    sampling: Sampling,
     headers: HeaderMap,
     transport: HttpTransport,
 }
@@ -30,7 +30,7 @@ impl AnthropicBackend {
     pub(crate) fn new(
         base_url: &str,
         model: String,
-        max_tokens: u32,
+        sampling: Sampling,
         api_key: &ApiKey,
         transport: HttpTransport,
     ) -> Result<Self, String> {
@@ -46,7 +46,7 @@ impl AnthropicBackend {
         Ok(Self {
             url: format!("{}/v1/messages", base_url.trim_end_matches('/')),
             model,
-            max_tokens,
+            sampling,
             headers,
             transport,
         })
@@ -64,7 +64,7 @@ impl AnthropicBackend {
         let mut body = json!({
             "model": self.model,
             "max_tokens": max_tokens,
-            "temperature": 0,
+            "temperature": self.sampling.temperature,
             "messages": [{"role": "user", "content": content}],
         });
         if let Some(system) = &query.system {
@@ -76,8 +76,8 @@ impl AnthropicBackend {
     async fn ask(&self, query: &VlmQuery) -> Result<String, VlmError> {
         // A truncated answer is asked again once with twice the room, then reported;
         // it is never parsed as if it were whole.
-        let retried_with = self.max_tokens.saturating_mul(2);
-        for max_tokens in [self.max_tokens, retried_with] {
+        let retried_with = self.sampling.max_tokens.saturating_mul(2);
+        for max_tokens in [self.sampling.max_tokens, retried_with] {
             let response = self
                 .transport
                 .post_json(&self.url, &self.headers, &self.body(query, max_tokens))
@@ -96,7 +96,7 @@ impl AnthropicBackend {
         }
         Err(VlmError::Truncated {
             backend: NAME,
-            max_tokens: self.max_tokens,
+            max_tokens: self.sampling.max_tokens,
             retried_with,
         })
     }

@@ -36,6 +36,24 @@ pub enum VqaMode {
     Batched,
 }
 
+/// The name of the answer-length field in an OpenAI-style request.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TokenLimitField {
+    #[default]
+    MaxTokens,
+    MaxCompletionTokens,
+}
+
+impl TokenLimitField {
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Self::MaxTokens => "max_tokens",
+            Self::MaxCompletionTokens => "max_completion_tokens",
+        }
+    }
+}
+
 /// VLM settings. Every field has a default (see [`VlmConfig::default`]); a config file
 /// may give any subset. Durations are written like `"60s"` or `"500ms"`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -48,7 +66,7 @@ pub struct VlmConfig {
     /// for `anthropic`.
     pub base_url: Option<String>,
     /// Model (`--vlm-model`). Default `Qwen/Qwen2-VL-72B-Instruct` (the paper's) for
-    /// `openai`, `claude-3-5-sonnet-latest` for `anthropic`; for `replay`, the
+    /// `openai`, `claude-sonnet-4-5` for `anthropic`; for `replay`, the
     /// cassette's only model.
     pub model: Option<String>,
     /// Per-request timeout (`--vlm-timeout`), default 60 s.
@@ -56,6 +74,14 @@ pub struct VlmConfig {
     pub timeout: Duration,
     /// Answer length limit in tokens, default 1024.
     pub max_tokens: u32,
+    /// The request field `max_tokens` goes in for `openai`: `max_tokens` (default;
+    /// vLLM, SGLang, Ollama and most servers) or `max_completion_tokens` (OpenAI's
+    /// newest models, which refuse `max_tokens`).
+    pub token_limit_field: TokenLimitField,
+    /// Sampling temperature sent with every request, default 0 (the most likely
+    /// answer). Models that accept only their own default (OpenAI's reasoning models)
+    /// need `temperature = 1`.
+    pub temperature: f64,
     /// Retries of a request after 429, 5xx, a timeout or a connection error, default 3.
     pub retries: u32,
     /// Backoff before the first retry, doubling and jittered; default 500 ms.
@@ -96,6 +122,8 @@ impl Default for VlmConfig {
             model: None,
             timeout: Duration::from_secs(60),
             max_tokens: 1024,
+            token_limit_field: TokenLimitField::MaxTokens,
+            temperature: 0.0,
             retries: 3,
             retry_base_delay: Duration::from_millis(500),
             retry_max_delay: Duration::from_secs(10),

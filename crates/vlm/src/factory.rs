@@ -7,8 +7,10 @@ use std::sync::Arc;
 
 use crate::anthropic::AnthropicBackend;
 use crate::api_key::ApiKey;
+use crate::backend::Sampling;
 use crate::backend::VlmBackend;
 use crate::cassette::{RecordingBackend, ReplayBackend};
+use crate::config::TokenLimitField;
 use crate::config::{BackendKind, VlmConfig, VlmConfigError};
 use crate::http_transport::{HttpTransport, RetryPolicy};
 use crate::openai::OpenAiBackend;
@@ -61,7 +63,11 @@ impl VlmConfig {
                     self.model
                         .clone()
                         .unwrap_or_else(|| "Qwen/Qwen2-VL-72B-Instruct".to_owned()),
-                    self.max_tokens,
+                    Sampling {
+                        max_tokens: self.max_tokens,
+                        token_limit_field: self.token_limit_field,
+                        temperature: self.temperature,
+                    },
                     api_key.as_ref(),
                     transport("openai")?,
                 )
@@ -78,8 +84,12 @@ impl VlmConfig {
                             .unwrap_or("https://api.anthropic.com"),
                         self.model
                             .clone()
-                            .unwrap_or_else(|| "claude-3-5-sonnet-latest".to_owned()),
-                        self.max_tokens,
+                            .unwrap_or_else(|| "claude-sonnet-4-5".to_owned()),
+                        Sampling {
+                            max_tokens: self.max_tokens,
+                            token_limit_field: TokenLimitField::MaxTokens,
+                            temperature: self.temperature,
+                        },
                         &key,
                         transport("anthropic")?,
                     )

@@ -7,7 +7,7 @@ use reqwest::header::{AUTHORIZATION, HeaderMap, HeaderValue};
 use serde_json::{Value, json};
 
 use crate::api_key::ApiKey;
-use crate::backend::VlmBackend;
+use crate::backend::{Sampling, VlmBackend};
 use crate::error::VlmError;
 use crate::http_transport::HttpTransport;
 use crate::query::VlmQuery;
@@ -19,7 +19,7 @@ const NAME: &str = "openai";
 pub struct OpenAiBackend {
     url: String,
     model: String,
-    max_tokens: u32,
+    sampling: Sampling,
     headers: HeaderMap,
     transport: HttpTransport,
 }
@@ -29,7 +29,7 @@ impl OpenAiBackend {
     pub(crate) fn new(
         base_url: &str,
         model: String,
-        max_tokens: u32,
+        sampling: Sampling,
         api_key: Option<&ApiKey>,
         transport: HttpTransport,
     ) -> Result<Self, String> {
@@ -43,7 +43,7 @@ impl OpenAiBackend {
         Ok(Self {
             url: format!("{}/chat/completions", base_url.trim_end_matches('/')),
             model,
-            max_tokens,
+            sampling,
             headers,
             transport,
         })
@@ -59,19 +59,20 @@ impl OpenAiBackend {
             content.push(json!({"type": "image_url", "image_url": {"url": image.data_url()}}));
         }
         messages.push(json!({"role": "user", "content": content}));
-        json!({
+        let mut body = json!({
             "model": self.model,
             "messages": messages,
-            "temperature": 0,
-            "max_tokens": max_tokens,
-        })
+            "temperature": self.sampling.temperature,
+        });
+        body[self.sampling.token_limit_field.as_str()] = json!(max_tokens);
+        body
     }
 
     async fn ask(&self, query: &VlmQuery) -> Result<String, VlmError> {
         // A truncated answer is asked again once with twice the room, then reported;
         // it is never parsed as if it were whole.
-        let retried_with = self.max_tokens.saturating_mul(2);
-        for max_tokens in [self.max_tokens, retried_with] {
+        let retried_with = self.sampling.max_tokens.saturating_mul(2);
+        for max_tokens in [self.sampling.max_tokens, retried_with] {
             let response = self
                 .transport
                 .post_json(&self.url, &self.headers, &self.body(query, max_tokens))
@@ -94,7 +95,7 @@ impl OpenAiBackend {
         }
         Err(VlmError::Truncated {
             backend: NAME,
-            max_tokens: self.max_tokens,
+            max_tokens: self.sampling.max_tokens,
             retried_with,
         })
     }

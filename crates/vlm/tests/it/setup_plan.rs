@@ -151,3 +151,41 @@ async fn fuzzy_subgoal_objects_are_warned_and_unknown_ones_fail_clearly() {
     );
     assert!(message.contains("The apple is on the plate."), "{message}");
 }
+
+#[tokio::test]
+async fn the_token_limit_field_and_the_temperature_are_settings() {
+    let vlm = t2reward_fake_vlm::FakeVlm::start().await;
+    let planner = common::openai_planner(&vlm.openai_url());
+    planner.plan(&scene::request()).await.unwrap();
+    let calls = vlm.calls();
+    assert!(
+        calls
+            .iter()
+            .all(|c| c.token_limit == ("max_tokens", 1024) && c.temperature == 0.0),
+        "{calls:?}"
+    );
+
+    // What OpenAI's newest models take instead.
+    let vlm = t2reward_fake_vlm::FakeVlm::start().await;
+    let config = t2reward_vlm::config::VlmConfig {
+        token_limit_field: t2reward_vlm::config::TokenLimitField::MaxCompletionTokens,
+        temperature: 1.0,
+        max_tokens: 2000,
+        ..common::openai_config(&vlm.openai_url())
+    };
+    config
+        .build_planner()
+        .unwrap()
+        .plan(&scene::request())
+        .await
+        .unwrap();
+    assert!(vlm.violations().is_empty(), "{:?}", vlm.violations());
+    let calls = vlm.calls();
+    assert!(!calls.is_empty());
+    assert!(
+        calls
+            .iter()
+            .all(|c| c.token_limit == ("max_completion_tokens", 2000) && c.temperature == 1.0),
+        "{calls:?}"
+    );
+}
