@@ -1,10 +1,37 @@
 //! Matching the object names a VLM writes ("a red block", "the grey tray", "red
-//! bowls") to the plan's labels ("red cube", "gray tray", "red bowl"): exact after
-//! normalisation (case, articles, plurals, block = cube), else fuzzy by edit distance,
-//! which the setup report warns about.
+//! bowls", "the round green bowl") to the plan's labels ("red cube", "gray tray", "red
+//! bowl", "green bowl"): exact after normalisation (case, articles, plurals, block =
+//! cube), else fuzzy by edit distance, else by head noun (the last word) with the
+//! label's other words among the name's, or only descriptive words (colours, sizes,
+//! materials) left out when one label alone fits. Every match but an exact one is
+//! warned about in the setup report.
 
 /// The similarity (normalised Levenshtein on the normalised words) a fuzzy match needs.
 pub const FUZZY_THRESHOLD: f64 = 0.8;
+
+/// The similarity reported for a match by head noun: below 1, so it is warned about.
+pub const HEAD_NOUN_SIMILARITY: f64 = 0.9;
+
+/// Colour words: a name's colour that a label lacks makes it another object.
+const COLOURS: &[&str] = &[
+    "red", "green", "blue", "yellow", "gray", "white", "black", "orange", "purple", "pink",
+    "brown", "silver", "gold", "golden", "cyan", "magenta",
+];
+
+/// Words that describe an object without naming it: a name may leave them out.
+const DESCRIPTIVE: &[&str] = &[
+    "red", "green", "blue", "yellow", "gray", "white", "black", "orange", "purple", "pink",
+    "brown", "silver", "gold", "golden", "cyan", "magenta", "small", "large", "big", "little",
+    "tiny", "tall", "short", "round", "square", "wooden", "metal", "plastic", "dark", "light",
+    "empty",
+];
+
+/// Words after which a subgoal sentence's moved object has been named ("the fork *is*
+/// left of the plate").
+const VERBS: &[&str] = &[
+    "is", "are", "remain", "remains", "sit", "sits", "lie", "lies", "stand", "stands", "rest",
+    "rests", "has", "have", "was", "were", "be",
+];
 
 /// How a name matched a label.
 #[derive(Debug, Clone, PartialEq)]
@@ -69,7 +96,8 @@ impl LabelMatcher {
             .join(", ")
     }
 
-    /// The label an object name denotes: the whole name against each label.
+    /// The label an object name denotes: the whole name against each label, else by
+    /// its head noun.
     pub fn match_name(&self, name: &str) -> Option<LabelMatch> {
         let words = normalise(name);
         if words.is_empty() {
@@ -85,10 +113,68 @@ impl LabelMatcher {
             })
             .filter(|found| found.similarity >= FUZZY_THRESHOLD)
             .max_by(|a, b| a.similarity.total_cmp(&b.similarity))
+            .or_else(|| self.match_head_noun(name, &words))
+    }
+
+    /// A name and a label with the same head noun: the label's words all in the name
+    /// ("round green bowl" is the "green bowl", "silver fork" the "fork"), the most
+    /// specific such label winning; or the name's words all in one label alone, the
+    /// rest of it descriptive ("bowl" is the "green bowl" when there is no other bowl).
+    fn match_head_noun(&self, name: &str, words: &[String]) -> Option<LabelMatch> {
+        let head = words.last()?;
+        let same_head = || {
+            self.labels
+                .iter()
+                .filter(move |(_, label_words)| label_words.last() == Some(head))
+        };
+        let found = |label: &str| {
+            Some(LabelMatch {
+                label: label.to_owned(),
+                found: name.trim().to_owned(),
+                similarity: HEAD_NOUN_SIMILARITY,
+            })
+        };
+        let within_name: Vec<&(String, Vec<String>)> = same_head()
+            .filter(|(_, label_words)| label_words.iter().all(|w| words.contains(w)))
+            .collect();
+        if let Some(most) = within_name.iter().map(|(_, w)| w.len()).max() {
+            let mut best = within_name.iter().filter(|(_, w)| w.len() == most);
+            return match (best.next(), best.next()) {
+                (Some((label, _)), None) => found(label),
+                _ => None,
+            };
+        }
+        // Else the same words but for descriptive ones, with no colour of the name's
+        // contradicting the label's ("small cube" is the "red cube", "blue bowl" is not
+        // the "green bowl").
+        let core = |w: &[String]| -> Vec<String> {
+            w.iter()
+                .filter(|w| !DESCRIPTIVE.contains(&w.as_str()))
+                .cloned()
+                .collect()
+        };
+        let colours = |w: &[String]| -> Vec<String> {
+            w.iter()
+                .filter(|w| COLOURS.contains(&w.as_str()))
+                .cloned()
+                .collect()
+        };
+        let (name_core, name_colours) = (core(words), colours(words));
+        let mut within_label = same_head().filter(|(_, label_words)| {
+            let label_colours = colours(label_words);
+            core(label_words) == name_core
+                && (label_colours.is_empty()
+                    || name_colours.iter().all(|c| label_colours.contains(c)))
+        });
+        match (within_label.next(), within_label.next()) {
+            (Some((label, _)), None) => found(label),
+            _ => None,
+        }
     }
 
     /// The labels a sentence mentions. Exact mentions win; among overlapping candidate
-    /// spans the longer label and then the closer match is kept.
+    /// spans the longer label and then the closer match is kept. `None` when it names
+    /// no label, or when its moved object (what comes before the verb) is none.
     pub fn match_sentence(&self, text: &str) -> Option<SubgoalObjects> {
         let words = normalise(text);
         // Candidates: (start word, word count, match).
@@ -137,6 +223,16 @@ impl LabelMatcher {
             chosen.push((start, found));
         }
         chosen.sort_by_key(|(start, _)| *start);
+        // The moved object comes before the verb; a sentence whose first known object
+        // comes after it has a subject that is no plan object, and its reference must
+        // not become the target ("the fork is left of the plate" without a fork).
+        let verb = words.iter().position(|w| VERBS.contains(&w.as_str()));
+        if let (Some(verb), Some((first, _))) = (verb, chosen.first())
+            && *first > verb
+            && verb > 0
+        {
+            return None;
+        }
         let mut labels: Vec<String> = Vec::new();
         let mut matches = Vec::new();
         for (_, found) in chosen {
@@ -240,6 +336,33 @@ mod tests {
                 .match_sentence("The apple is on the plate.")
                 .is_none()
         );
+    }
+
+    #[test]
+    fn names_with_extra_or_missing_descriptions_match_by_head_noun() {
+        let m = LabelMatcher::new(["green bowl", "red bowl", "plate", "fork", "red cube"]);
+        let label = |name: &str| m.match_name(name).map(|found| found.label);
+        assert_eq!(label("round green bowl").as_deref(), Some("green bowl"));
+        assert_eq!(label("white plate").as_deref(), Some("plate"));
+        assert_eq!(label("the silver fork").as_deref(), Some("fork"));
+        assert!(m.match_name("white plate").unwrap().is_fuzzy());
+        // Two bowls: "bowl" alone is ambiguous; "cube" is the only cube.
+        assert_eq!(label("bowl"), None);
+        assert_eq!(label("small cube").as_deref(), Some("red cube"));
+        // Another colour is another object, and another noun another thing.
+        assert_eq!(label("blue bowl"), None);
+        assert_eq!(label("green cup"), None);
+    }
+
+    #[test]
+    fn a_reference_never_becomes_the_target() {
+        let m = LabelMatcher::new(["plate", "red cube"]);
+        assert!(m.match_sentence("The fork is left of the plate.").is_none());
+        let found = m
+            .match_sentence("The red cube is left of the plate.")
+            .unwrap();
+        assert_eq!(found.target, "red cube");
+        assert_eq!(found.references, ["plate"]);
     }
 
     #[test]

@@ -17,7 +17,8 @@ pub(super) fn specs_from_sentences(
         let found = matcher.match_sentence(sentence).ok_or_else(|| ParseError {
             expected: "subgoals that name the objects",
             reason: format!(
-                "subgoal {sentence:?} names none of the objects [{}]",
+                "subgoal {sentence:?} must name the object that moves, before its verb, \
+                 as one of the objects [{}]",
                 matcher.label_list()
             ),
         })?;
