@@ -14,6 +14,16 @@ pub(super) fn specs_from_sentences(
     let mut specs = Vec::with_capacity(sentences.len());
     let mut warnings = Vec::new();
     for sentence in sentences {
+        if let Some(word) = transient_word(sentence) {
+            return Err(ParseError {
+                expected: "subgoals that are lasting states of the objects",
+                reason: format!(
+                    "subgoal {sentence:?} is about the robot or its grasp ({word:?}): it \
+                     stops holding once the object is put down, so the task could never \
+                     be done; state where the objects end up instead"
+                ),
+            });
+        }
         let found = matcher.match_sentence(sentence).ok_or_else(|| ParseError {
             expected: "subgoals that name the objects",
             reason: format!(
@@ -35,6 +45,38 @@ pub(super) fn specs_from_sentences(
         });
     }
     Ok((specs, warnings))
+}
+
+/// A word that makes a subgoal transient: a state of the robot or of its grasp, which
+/// ends when the object is released ("the block is grasped by the robot arm").
+fn transient_word(sentence: &str) -> Option<String> {
+    const TRANSIENT: &[&str] = &[
+        "robot",
+        "gripper",
+        "grasp",
+        "grasps",
+        "grasped",
+        "grasping",
+        "grip",
+        "gripped",
+        "gripping",
+        "hold",
+        "holds",
+        "held",
+        "holding",
+        "carried",
+        "carrying",
+        "lifted",
+        "lifting",
+        "hand",
+        "end-effector",
+        "effector",
+    ];
+    sentence
+        .to_lowercase()
+        .split(|c: char| !(c.is_alphanumeric() || c == '-'))
+        .find(|word| TRANSIENT.contains(word))
+        .map(str::to_owned)
 }
 
 /// Object names matched to the known labels; unknown names are dropped with a warning.
@@ -128,6 +170,22 @@ mod tests {
         let single = "def unsatisfied(boxes):\n    return workspace()";
         assert_eq!(only_function(single, "unsatisfied"), single);
         assert_eq!(only_function("x = 1", "unsatisfied"), "x = 1");
+    }
+
+    #[test]
+    fn subgoals_about_the_grasp_are_refused_with_the_reason() {
+        let matcher = LabelMatcher::new(["blue cube", "red bowl"]);
+        let ask = |sentence: &str| specs_from_sentences(&matcher, &[sentence.to_owned()]);
+        let err = ask("The blue block is grasped by the robot arm.").unwrap_err();
+        assert!(err.reason.contains("\"grasped\""), "{}", err.reason);
+        assert!(
+            err.reason.contains("state where the objects end up"),
+            "{}",
+            err.reason
+        );
+        assert!(ask("The gripper is holding the blue cube.").is_err());
+        let (specs, _) = ask("The blue cube is inside the red bowl.").unwrap();
+        assert_eq!(specs[0].target, "blue cube");
     }
 
     #[test]
