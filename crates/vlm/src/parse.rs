@@ -45,7 +45,9 @@ pub fn string_list(answer: &str) -> Result<Vec<String>, ParseError> {
     }
     let items: Vec<String> = text
         .lines()
-        .filter_map(|line| list_item(line).map(str::to_owned))
+        .filter_map(list_item)
+        .map(strip_markdown)
+        .filter(|item| !item.is_empty())
         .collect();
     if items.is_empty() {
         Err(ParseError::new(
@@ -198,12 +200,44 @@ pub fn code_block(answer: &str) -> Result<String, ParseError> {
             .collect::<Vec<_>>()
             .join("\n\n")
     };
-    let code = code.trim_matches('\n').trim_end().to_owned();
+    let code = only_definitions(&code);
     if code.trim().is_empty() {
         Err(ParseError::new(CODE, "the code block is empty"))
     } else {
         Ok(code)
     }
+}
+
+/// The function definitions of `code` and nothing else: models add prose, top-level
+/// calls or an "# Example usage" section after the functions, which the language does
+/// not allow. A top-level line inside an open bracket belongs to the statement before.
+fn only_definitions(code: &str) -> String {
+    if !code.lines().any(|line| line.starts_with("def ")) {
+        // Nothing to keep apart: the compiler says what is missing.
+        return code.trim_matches('\n').trim_end().to_owned();
+    }
+    let mut kept: Vec<&str> = Vec::new();
+    let mut in_def = false;
+    let mut depth = 0i32;
+    for line in code.lines() {
+        let top_level = !line.starts_with([' ', '\t']) && !line.trim().is_empty();
+        if top_level && depth <= 0 {
+            in_def = line.starts_with("def ");
+            depth = 0;
+        }
+        if in_def {
+            kept.push(line);
+            depth += line
+                .chars()
+                .filter(|c| matches!(c, '(' | '[' | '{'))
+                .count() as i32;
+            depth -= line
+                .chars()
+                .filter(|c| matches!(c, ')' | ']' | '}'))
+                .count() as i32;
+        }
+    }
+    kept.join("\n").trim_matches('\n').trim_end().to_owned()
 }
 
 fn normalise_quotes(text: &str) -> String {
@@ -300,6 +334,19 @@ fn strip_decoration(item: &str) -> &str {
         .trim()
 }
 
+/// A list item's name without Markdown emphasis or the commentary after it:
+/// `**fork** – the object that must be moved` is `fork`.
+fn strip_markdown(item: &str) -> String {
+    let plain = item.replace("**", "").replace("__", "");
+    let cut = [" – ", " — ", " - ", ": ", " (", " = "]
+        .iter()
+        .filter_map(|separator| plain.find(separator))
+        .min()
+        .unwrap_or(plain.len());
+    let name = plain[..cut].trim().trim_end_matches(':');
+    strip_decoration(name.trim_matches(|c| c == '*' || c == '_')).to_owned()
+}
+
 fn clean_items(items: Vec<String>) -> Vec<String> {
     items
         .into_iter()
@@ -375,6 +422,11 @@ mod tests {
         for answer in answers {
             assert_eq!(string_list(answer).unwrap(), expected, "{answer}");
         }
+        let markdown = "Objects:\n- **fork** – the object that must be moved\n- __plate__: where it goes\n- *knife* (not needed)";
+        assert_eq!(
+            string_list(markdown).unwrap(),
+            strings(&["fork", "plate", "knife"])
+        );
     }
 
     #[test]
@@ -490,6 +542,16 @@ mod tests {
         assert_eq!(
             code_block(two).unwrap(),
             "def satisfied(boxes):\n    return workspace()\n\ndef unsatisfied(boxes):\n    return workspace()"
+        );
+        let sloppy = format!(
+            "```python\n{program}\n\n# Example usage\nboxes = {{\"red bowl\": (1, 2, 3, 4)}}\nprint(satisfied(boxes))\n```"
+        );
+        assert_eq!(code_block(&sloppy).unwrap(), program);
+        let wrapped =
+            "def satisfied(boxes):\n    return union(boxes[\"a\"],\nboxes[\"b\"])\nprint(1)";
+        assert_eq!(
+            code_block(wrapped).unwrap(),
+            "def satisfied(boxes):\n    return union(boxes[\"a\"],\nboxes[\"b\"])"
         );
         assert!(code_block("I would use the bowl's box.").is_err());
         assert!(code_block("```python\n```").is_err());
