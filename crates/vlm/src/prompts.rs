@@ -341,7 +341,7 @@ mod tests {
         // is then stale, and should be recorded again.
         assert_eq!(
             &**PromptSet::embedded().unwrap().version(),
-            "dd34858e409890cd"
+            "4de1b5a467126ff6"
         );
     }
 

@@ -27,6 +27,35 @@ const OPENED_STILL: f64 = 0.1;
 const OPENED_STILL_MIN_PX: f64 = 8.0;
 
 impl Relation {
+    /// The relation a subgoal sentence states about `target` and its first reference,
+    /// when it is one of these: "inside"/"in"/"into", "on top of"/"on"/"onto", "left
+    /// of", "right of", "open". A VLM's subgoal whose programs never compile falls back
+    /// to the relation's own program.
+    pub fn from_subgoal(text: &str, target: &str, references: &[String]) -> Option<Self> {
+        let words: Vec<String> = text
+            .to_lowercase()
+            .split(|c: char| !c.is_alphanumeric())
+            .filter(|w| !w.is_empty())
+            .map(str::to_owned)
+            .collect();
+        let has = |w: &str| words.iter().any(|word| word == w);
+        let target = target.to_owned();
+        let Some(reference) = references.first().cloned() else {
+            return (has("open") || has("opened")).then_some(Relation::Opened { target });
+        };
+        if has("left") {
+            Some(Relation::LeftOf { target, reference })
+        } else if has("right") {
+            Some(Relation::RightOf { target, reference })
+        } else if has("inside") || has("in") || has("into") || has("within") {
+            Some(Relation::Inside { target, reference })
+        } else if has("on") || has("onto") || has("top") || has("atop") {
+            Some(Relation::OnTopOf { target, reference })
+        } else {
+            None
+        }
+    }
+
     /// The object whose position decides the relation.
     pub fn target(&self) -> &str {
         match self {
@@ -156,6 +185,34 @@ fn literal(label: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn subgoal_sentences_name_their_relation() {
+        let bowl = ["red bowl".to_owned()];
+        let of = |text: &str, references: &[String]| {
+            Relation::from_subgoal(text, "red cube", references)
+        };
+        assert_eq!(
+            of("The red cube is in the red bowl.", &bowl),
+            Some(Relation::Inside {
+                target: "red cube".into(),
+                reference: "red bowl".into()
+            })
+        );
+        assert!(matches!(
+            of("The red cube sits on the red bowl", &bowl),
+            Some(Relation::OnTopOf { .. })
+        ));
+        assert!(matches!(
+            of("The red cube is to the left of the red bowl", &bowl),
+            Some(Relation::LeftOf { .. })
+        ));
+        assert!(matches!(
+            of("The drawer is opened", &[]),
+            Some(Relation::Opened { .. })
+        ));
+        assert_eq!(of("The red cube is near the red bowl", &bowl), None);
+    }
 
     #[test]
     fn sentences_follow_the_demo_tasks() {

@@ -75,6 +75,37 @@ impl VlmStages {
             width => scene.image_size.width,
             height => scene.image_size.height,
         };
+        match self
+            .vlm_programs(run, scene, system, index, subgoal, &base)
+            .await
+        {
+            Err(SetupError::AffordanceRejected {
+                function,
+                attempts,
+                message,
+                ..
+            }) if let Some(program) = fallback_program(scene, subgoal) => {
+                run.warn(format!(
+                    "subgoal {index}: the VLM's `{function}` still failed to compile after \
+                     {attempts} attempt(s) ({message}); using the rules planner's program \
+                     for its relation instead"
+                ));
+                Ok(program)
+            }
+            other => other,
+        }
+    }
+
+    /// Both functions written by the VLM, each repaired until it compiles.
+    async fn vlm_programs(
+        &self,
+        run: &StageRun,
+        scene: &AffordanceScene<'_>,
+        system: &str,
+        index: usize,
+        subgoal: &SubgoalSpec,
+        base: &minijinja::Value,
+    ) -> Result<String, SetupError> {
         let satisfied_prompt =
             self.prompts
                 .render(run.stage, Template::AffordanceSatisfied, base.clone())?;
@@ -88,12 +119,13 @@ impl VlmStages {
                 subgoal,
                 "satisfied",
                 "",
+                base,
             )
             .await?;
         let unsatisfied_prompt = self.prompts.render(
             run.stage,
             Template::AffordanceUnsatisfied,
-            context! { satisfied => &satisfied, ..base },
+            context! { satisfied => &satisfied, ..base.clone() },
         )?;
         let unsatisfied = self
             .program(
@@ -105,6 +137,7 @@ impl VlmStages {
                 subgoal,
                 "unsatisfied",
                 &satisfied,
+                base,
             )
             .await?;
         Ok(format!("{satisfied}\n\n{unsatisfied}"))
@@ -123,6 +156,7 @@ impl VlmStages {
         subgoal: &SubgoalSpec,
         function: &'static str,
         prefix: &str,
+        base: &minijinja::Value,
     ) -> Result<String, SetupError> {
         let attempts = 1 + self.options.repair_attempts;
         let mut query = self.query(run.stage, Some(system.to_owned()), prompt, scene.image);
@@ -177,7 +211,9 @@ impl VlmStages {
             query.user = self.prompts.render(
                 run.stage,
                 Template::AffordanceRepair,
-                context! { function => function, program => code, error => error },
+                // The repair is a new question: it carries the task, the subgoal and
+                // the labels again.
+                context! { function => function, program => code, error => error, ..base.clone() },
             )?;
         }
         // The loop returns on its last attempt.
@@ -188,4 +224,21 @@ impl VlmStages {
             message: "no attempt made".into(),
         })
     }
+}
+
+/// The rules planner's program for the subgoal's relation, if it knows the relation
+/// and the program keeps within the plan's size limit and compiles against its labels.
+fn fallback_program(scene: &AffordanceScene<'_>, subgoal: &SubgoalSpec) -> Option<String> {
+    let relation = crate::rules::relation::Relation::from_subgoal(
+        &subgoal.text,
+        &subgoal.target,
+        &subgoal.references,
+    )?;
+    let program = relation.program();
+    if program.len() > scene.max_bytes {
+        return None;
+    }
+    affordance_check::check(&program, scene.labels, &subgoal.target, scene.image_size)
+        .ok()
+        .map(|()| program)
 }

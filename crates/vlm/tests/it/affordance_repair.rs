@@ -44,9 +44,44 @@ async fn repair_prompt_fixes_a_broken_program() {
 }
 
 #[tokio::test]
-async fn a_program_that_never_compiles_is_internal() {
-    let (_vlm, err) =
-        common::failed_setup_with(|c| c.repair_attempts = 0, |s| s.broken_satisfied = true).await;
+async fn a_program_that_never_compiles_falls_back_to_its_relations_program() {
+    let (vlm, planner) = common::fake_vlm_planner_with(|c| c.repair_attempts = 0).await;
+    vlm.script(|s| s.broken_satisfied = true);
+    let outcome = planner.plan(&scene::request()).await.unwrap();
+    let fallbacks: Vec<&String> = outcome
+        .report
+        .warnings
+        .iter()
+        .filter(|w| w.contains("using the rules planner's program for its relation"))
+        .collect();
+    assert_eq!(fallbacks.len(), 3, "{:?}", outcome.report.warnings);
+    assert!(fallbacks[0].contains("shrnk"), "{}", fallbacks[0]);
+    for subgoal in &outcome.plan.subgoals {
+        assert!(
+            !subgoal.affordance.contains("shrnk"),
+            "{}",
+            subgoal.affordance
+        );
+    }
+}
+
+#[tokio::test]
+async fn a_program_that_never_compiles_for_an_unknown_relation_is_internal() {
+    let (_vlm, err) = common::failed_setup_with(
+        |c| c.repair_attempts = 0,
+        |s| {
+            s.broken_satisfied = true;
+            s.subgoals = scene::SUBGOALS
+                .iter()
+                .map(|sentence| {
+                    sentence
+                        .replace("inside", "near")
+                        .replace("on top of", "near")
+                })
+                .collect();
+        },
+    )
+    .await;
     assert_eq!(err.kind(), ErrorKind::Internal);
     assert!(
         matches!(
@@ -59,4 +94,27 @@ async fn a_program_that_never_compiles_is_internal() {
         "{err}"
     );
     assert!(err.to_string().contains("shrnk"), "{err}");
+}
+
+#[tokio::test]
+async fn the_repair_prompt_keeps_the_task_the_subgoal_and_the_labels() {
+    let (vlm, planner) = common::fake_vlm_planner().await;
+    vlm.script(|s| s.broken_satisfied = true);
+    planner.plan(&scene::request()).await.unwrap();
+    let repair = vlm
+        .calls()
+        .into_iter()
+        .find(|c| c.stage == FakeStage::Repair)
+        .unwrap();
+    assert!(
+        repair.user.contains(&format!("Task: {}", scene::TASK)),
+        "{}",
+        repair.user
+    );
+    assert!(repair.user.contains("Subgoal: The "), "{}", repair.user);
+    assert!(
+        repair.user.contains("Labels available in `boxes`"),
+        "{}",
+        repair.user
+    );
 }
