@@ -37,12 +37,25 @@ impl VlmStages {
         )?;
         let query = self.query(Stage::Recheck, None, prompt, Some(&marked));
         let tracked = LabelMatcher::new(&old.objects);
+        // A new object takes the label its detections carry when the request has
+        // them, so that its subgoals are observed on the frames that follow.
+        let detected = LabelMatcher::new(
+            request
+                .boxes
+                .iter()
+                .map(|d| d.label.as_str())
+                .filter(|label| tracked.match_name(label).is_none()),
+        );
         let names = self.ask_parsed(run, query, parse::string_list).await?;
         let added: Vec<String> = dedup(
             names
                 .iter()
                 .filter(|name| tracked.match_name(name).is_none())
-                .map(|name| object_label(name)),
+                .map(|name| {
+                    detected
+                        .match_name(name)
+                        .map_or_else(|| object_label(name), |found| found.label)
+                }),
         );
         let objects = old.objects.len() + added.len();
         if let Err(err) = PlanLimits::check("objects", objects, request.limits.max_objects) {

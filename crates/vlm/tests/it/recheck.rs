@@ -96,6 +96,28 @@ async fn a_missed_object_regenerates_the_plan_and_keeps_unchanged_subgoals() {
 }
 
 #[tokio::test]
+async fn a_missed_object_takes_the_label_of_its_detection() {
+    let (vlm, planner) = common::fake_vlm_planner().await;
+    let plan = planner.plan(&scene::request()).await.unwrap().plan;
+    vlm.script(|s| {
+        s.recheck_finds = vec!["the small round blue bowl".into()];
+        s.subgoals = vec![
+            "The red cube is inside the red bowl.".into(),
+            "The green cube is inside the green bowl.".into(),
+            "The blue cube is inside the blue bowl.".into(),
+        ];
+    });
+    let mut request = recheck_request(plan);
+    let mut bowl = request.boxes[0].clone();
+    bowl.label = "blue bowl".into();
+    request.boxes.push(bowl);
+    let outcome = planner.recheck(&request).await.unwrap();
+    // Not "small round blue bowl": the frames call it "blue bowl".
+    assert_eq!(outcome.added_objects, ["blue bowl"]);
+    assert_eq!(outcome.plan.subgoals[2].references, ["blue bowl"]);
+}
+
+#[tokio::test]
 async fn rules_recheck_adds_detected_labels() {
     let task = "Put the red cube in the red bowl";
     let mut detections = scene::detections();
