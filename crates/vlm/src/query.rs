@@ -16,6 +16,8 @@ pub struct PromptImage {
     sha256: Arc<str>,
     width: u32,
     height: u32,
+    /// The hash of the decoded pixels, computed on first use (cassette keys only).
+    pixels_sha256: Arc<std::sync::OnceLock<Arc<str>>>,
 }
 
 /// The image bytes are neither PNG nor JPEG, or cannot be decoded.
@@ -61,7 +63,24 @@ impl PromptImage {
             sha256,
             width,
             height,
+            pixels_sha256: Arc::default(),
         })
+    }
+
+    /// Hex SHA-256 of the decoded RGB pixels and the size: the same for an image
+    /// encoded again (another PNG encoder, other compression) or sent as lossless
+    /// JPEG of the same pixels, unlike [`sha256`](Self::sha256). Falls back to the
+    /// bytes' hash when the pixels cannot be decoded.
+    pub fn pixels_sha256(&self) -> &str {
+        self.pixels_sha256
+            .get_or_init(|| match image::load_from_memory(&self.bytes) {
+                Ok(decoded) => {
+                    let rgb = decoded.to_rgb8();
+                    let size = [rgb.width().to_le_bytes(), rgb.height().to_le_bytes()].concat();
+                    fingerprint([size.as_slice(), rgb.as_raw().as_slice()]).into()
+                }
+                Err(_) => Arc::clone(&self.sha256),
+            })
     }
 
     /// The encoded bytes.
@@ -123,7 +142,8 @@ pub struct VlmQuery {
 
 impl VlmQuery {
     /// The cassette key of this query as `model` would answer it: a hash of stage,
-    /// model, prompt version, system text, user text and image hash.
+    /// model, prompt version, system text, user text and the image's decoded pixels
+    /// (so an image encoded again still finds its answers).
     pub fn fingerprint(&self, model: &str) -> String {
         fingerprint([
             self.stage.as_str().as_bytes(),
@@ -133,7 +153,7 @@ impl VlmQuery {
             self.user.as_bytes(),
             self.image
                 .as_ref()
-                .map_or("", PromptImage::sha256)
+                .map_or("", PromptImage::pixels_sha256)
                 .as_bytes(),
         ])
     }
@@ -142,6 +162,7 @@ impl VlmQuery {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use image::ImageEncoder as _;
 
     pub(crate) fn tiny_png() -> Vec<u8> {
         let img = image::RgbImage::from_pixel(4, 3, image::Rgb([10, 20, 30]));
@@ -163,6 +184,42 @@ mod tests {
         assert!(PromptImage::from_encoded(b"hello world".to_vec()).is_err());
         let gif = b"GIF89a\x01\x00\x01\x00\x00\x00\x00".to_vec();
         assert!(PromptImage::from_encoded(gif).is_err());
+    }
+
+    #[test]
+    fn the_cassette_key_follows_the_pixels_not_the_encoding() {
+        let query = |bytes: Vec<u8>| VlmQuery {
+            stage: Stage::Subgoals,
+            prompt_version: "v1".into(),
+            system: None,
+            user: "user".into(),
+            image: Some(PromptImage::from_encoded(bytes).unwrap()),
+        };
+        // The same pixels, encoded with other settings: other bytes, the same key.
+        let img = image::RgbImage::from_pixel(4, 3, image::Rgb([10, 20, 30]));
+        let mut other = std::io::Cursor::new(Vec::new());
+        image::codecs::png::PngEncoder::new_with_quality(
+            &mut other,
+            image::codecs::png::CompressionType::Best,
+            image::codecs::png::FilterType::Paeth,
+        )
+        .write_image(img.as_raw(), 4, 3, image::ExtendedColorType::Rgb8)
+        .unwrap();
+        let (a, b) = (query(tiny_png()), query(other.into_inner()));
+        assert_ne!(
+            a.image.as_ref().unwrap().sha256(),
+            b.image.as_ref().unwrap().sha256()
+        );
+        assert_eq!(a.fingerprint("m"), b.fingerprint("m"));
+        let brighter = image::RgbImage::from_pixel(4, 3, image::Rgb([11, 20, 30]));
+        let mut changed = std::io::Cursor::new(Vec::new());
+        brighter
+            .write_to(&mut changed, image::ImageFormat::Png)
+            .unwrap();
+        assert_ne!(
+            a.fingerprint("m"),
+            query(changed.into_inner()).fingerprint("m")
+        );
     }
 
     #[test]

@@ -70,7 +70,16 @@ impl<S: PlanStages> SetupPipeline<S> {
 
     /// Runs the setup, recording its duration and outcome.
     pub(crate) async fn plan(&self, request: &SetupRequest) -> Result<SetupOutcome, SetupError> {
-        measured(self.run_plan(request)).await
+        match normalised_task(&request.task) {
+            Some(task) => {
+                let request = SetupRequest {
+                    task,
+                    ..request.clone()
+                };
+                measured(self.run_plan(&request)).await
+            }
+            None => measured(self.run_plan(request)).await,
+        }
     }
 
     fn report(&self) -> SetupReport {
@@ -352,4 +361,35 @@ pub(crate) async fn within<T>(
     tokio::time::timeout_at(deadline, future)
         .await
         .unwrap_or(Err(SetupError::DeadlineExceeded { stage }))
+}
+
+/// The task text as every stage sees it: spaces collapsed, no trailing full stop. The
+/// same task typed with a final "." or an extra space then asks the same prompts, so
+/// it finds the same cached plan and the same recorded answers. `None`: already so.
+pub(crate) fn normalised_task(task: &str) -> Option<String> {
+    let words: Vec<&str> = task.split_whitespace().collect();
+    let mut normal = words.join(" ");
+    while normal.ends_with('.') {
+        normal.pop();
+    }
+    (normal != task).then_some(normal)
+}
+
+#[cfg(test)]
+mod task_tests {
+    use super::normalised_task;
+
+    #[test]
+    fn tasks_differing_in_spacing_or_a_full_stop_are_one_task() {
+        assert_eq!(normalised_task("Put the cube in the bowl"), None);
+        for variant in [
+            "Put the cube in the bowl.",
+            "  Put the  cube in\nthe bowl. ",
+        ] {
+            assert_eq!(
+                normalised_task(variant).as_deref(),
+                Some("Put the cube in the bowl")
+            );
+        }
+    }
 }

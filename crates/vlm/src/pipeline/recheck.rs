@@ -23,7 +23,16 @@ impl<S: PlanStages> SetupPipeline<S> {
         &self,
         request: &RecheckRequest,
     ) -> Result<RecheckOutcome, SetupError> {
-        measured(self.run_recheck(request)).await
+        match super::normalised_task(&request.task) {
+            Some(task) => {
+                let request = RecheckRequest {
+                    task,
+                    ..request.clone()
+                };
+                measured(self.run_recheck(&request)).await
+            }
+            None => measured(self.run_recheck(request)).await,
+        }
     }
 
     async fn run_recheck(&self, request: &RecheckRequest) -> Result<RecheckOutcome, SetupError> {

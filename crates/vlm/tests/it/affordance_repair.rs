@@ -107,7 +107,9 @@ async fn the_repair_prompt_keeps_the_task_the_subgoal_and_the_labels() {
         .find(|c| c.stage == FakeStage::Repair)
         .unwrap();
     assert!(
-        repair.user.contains(&format!("Task: {}", scene::TASK)),
+        repair
+            .user
+            .contains(&format!("Task: {}", scene::TASK.trim_end_matches('.'))),
         "{}",
         repair.user
     );
