@@ -12,6 +12,9 @@ use crate::http_transport::HttpTransport;
 use crate::query::VlmQuery;
 
 const NAME: &str = "anthropic";
+
+/// The Messages API refuses an image over 5 MB of base64.
+pub const MAX_IMAGE_BASE64_BYTES: usize = 5 * 1024 * 1024;
 /// The Messages API version this backend speaks.
 pub const ANTHROPIC_VERSION: &str = "2023-06-01";
 
@@ -74,6 +77,17 @@ impl AnthropicBackend {
     }
 
     async fn ask(&self, query: &VlmQuery) -> Result<String, VlmError> {
+        if let Some(image) = &query.image {
+            // Base64 makes 4 bytes of every 3.
+            let base64_bytes = image.bytes().len().div_ceil(3) * 4;
+            if base64_bytes > MAX_IMAGE_BASE64_BYTES {
+                return Err(VlmError::ImageTooLarge {
+                    backend: NAME,
+                    base64_bytes,
+                    max: MAX_IMAGE_BASE64_BYTES,
+                });
+            }
+        }
         // A truncated answer is asked again once with twice the room, then reported;
         // it is never parsed as if it were whole.
         let retried_with = self.sampling.max_tokens.saturating_mul(2);

@@ -79,6 +79,16 @@ pub enum VlmError {
         max_tokens: u32,
         retried_with: u32,
     },
+    /// The image is larger than the backend accepts; nothing was sent.
+    #[error(
+        "the image is {base64_bytes} bytes in base64, over the {max} the {backend} backend \
+         accepts; send a smaller image (fewer pixels, or JPEG)"
+    )]
+    ImageTooLarge {
+        backend: &'static str,
+        base64_bytes: usize,
+        max: usize,
+    },
     /// A 2xx answer without the expected JSON shape.
     #[error("{backend} sent a malformed response: {message}")]
     Malformed {
@@ -216,6 +226,7 @@ impl VlmError {
             | VlmError::Truncated { .. }
             | VlmError::Cassette { .. } => ErrorKind::Internal,
             VlmError::ReplayMiss { .. } => ErrorKind::FailedPrecondition,
+            VlmError::ImageTooLarge { .. } => ErrorKind::InvalidArgument,
             VlmError::CircuitOpen { .. } => ErrorKind::Unavailable,
         }
     }
@@ -228,6 +239,7 @@ impl VlmError {
             VlmError::Status { status, .. } => *status == 429 || *status >= 500,
             VlmError::Malformed { .. }
             | VlmError::Truncated { .. }
+            | VlmError::ImageTooLarge { .. }
             | VlmError::ReplayMiss { .. }
             | VlmError::Cassette { .. }
             | VlmError::CircuitOpen { .. } => false,
@@ -242,6 +254,7 @@ impl VlmError {
             VlmError::Status { .. } => "http_status",
             VlmError::Malformed { .. } => "malformed",
             VlmError::Truncated { .. } => "truncated",
+            VlmError::ImageTooLarge { .. } => "image_too_large",
             VlmError::ReplayMiss { .. } => "replay_miss",
             VlmError::Cassette { .. } => "cassette",
             VlmError::CircuitOpen { .. } => "circuit_open",
@@ -313,6 +326,7 @@ impl SetupError {
         match self {
             SetupError::Backend { source, .. } => match source {
                 VlmError::Truncated { .. } => Some("vlm_answer_truncated"),
+                VlmError::ImageTooLarge { .. } => Some("image_too_large_for_vlm"),
                 other => other.refusal().map(Refusal::as_str),
             },
             _ => None,

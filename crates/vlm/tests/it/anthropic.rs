@@ -68,6 +68,40 @@ async fn an_answer_stopped_at_max_tokens_is_asked_again_then_reported() {
     assert_eq!(vlm.requests(), 2);
 }
 
+#[tokio::test]
+async fn an_image_over_the_messages_api_limit_is_refused_before_sending() {
+    let vlm = FakeVlm::start().await;
+    let planner = config(&vlm.anthropic_url())
+        .build_planner_with_key(Some(ApiKey::new(ANTHROPIC_KEY)))
+        .unwrap();
+    // Noise does not compress: about 4.2 MB of PNG, 5.6 MB in base64.
+    let mut state = 1u32;
+    let noise = image::RgbImage::from_fn(1400, 1000, |_, _| {
+        state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+        let [a, b, c, _] = state.to_le_bytes();
+        image::Rgb([a, b, c])
+    });
+    let mut png = std::io::Cursor::new(Vec::new());
+    noise.write_to(&mut png, image::ImageFormat::Png).unwrap();
+    let request = t2reward_vlm::planner::SetupRequest {
+        image: Some(t2reward_vlm::query::PromptImage::from_encoded(png.into_inner()).unwrap()),
+        ..scene::request()
+    };
+    let err = planner.plan(&request).await.unwrap_err();
+    assert_eq!(
+        err.kind(),
+        t2reward_vlm::error::ErrorKind::InvalidArgument,
+        "{err}"
+    );
+    assert_eq!(err.specific_kind(), Some("image_too_large_for_vlm"));
+    assert!(
+        err.to_string()
+            .contains("over the 5242880 the anthropic backend accepts"),
+        "{err}"
+    );
+    assert_eq!(vlm.requests(), 0, "nothing was sent");
+}
+
 #[test]
 fn anthropic_needs_a_key() {
     let err = config("http://127.0.0.1:1")
