@@ -13,7 +13,9 @@ use crate::stage::Stage;
 #[derive(Debug)]
 pub(crate) struct StageRun {
     pub(crate) stage: Stage,
-    started: Instant,
+    /// When its work began and ended: stages that run side by side report their own
+    /// time, not the time until both are done.
+    span: Mutex<(Instant, Option<Instant>)>,
     queries: AtomicU32,
     warnings: Mutex<Vec<String>>,
 }
@@ -22,7 +24,7 @@ impl StageRun {
     pub(crate) fn start(stage: Stage) -> Self {
         Self {
             stage,
-            started: Instant::now(),
+            span: Mutex::new((Instant::now(), None)),
             queries: AtomicU32::new(0),
             warnings: Mutex::new(Vec::new()),
         }
@@ -40,14 +42,35 @@ impl StageRun {
     }
 
     /// The stage's report; its warnings go to `warnings`.
+    /// The stage's work begins now (it waited for another stage's result).
+    pub(crate) fn begin(&self) {
+        if let Ok(mut span) = self.span.lock() {
+            *span = (Instant::now(), None);
+        }
+    }
+
+    /// The stage's work is done; later bookkeeping does not count towards its time.
+    pub(crate) fn end(&self) {
+        if let Ok(mut span) = self.span.lock() {
+            span.1.get_or_insert_with(Instant::now);
+        }
+    }
+
     pub(crate) fn finish(self, source: StageSource, warnings: &mut Vec<String>) -> StageReport {
         if let Ok(mut own) = self.warnings.into_inner() {
             warnings.append(&mut own);
         }
+        let seconds = match self.span.into_inner() {
+            Ok((begun, ended)) => ended
+                .unwrap_or_else(Instant::now)
+                .saturating_duration_since(begun)
+                .as_secs_f64(),
+            Err(_) => 0.0,
+        };
         StageReport {
             stage: self.stage,
             queries: self.queries.into_inner(),
-            seconds: self.started.elapsed().as_secs_f64(),
+            seconds,
             source,
         }
     }

@@ -218,16 +218,19 @@ impl<S: PlanStages> SetupPipeline<S> {
         let status_run = StageRun::start(Stage::InitialStatus);
         let affordance_run = StageRun::start(Stage::Affordances);
         let status = async |programs: Option<&[String]>| {
+            status_run.begin();
             if !given.status.is_empty() {
+                status_run.end();
                 return Ok((given.status.to_vec(), StageSource::Override));
             }
             let at = SubgoalInput { programs, ..at };
             let status = self.stages.initial_status(&status_run, &at);
-            let status = within(scope.deadline, Stage::InitialStatus, status).await?;
-            Ok((status, S::SOURCE))
+            let status = within(scope.deadline, Stage::InitialStatus, status).await;
+            status_run.end();
+            Ok((status?, S::SOURCE))
         };
         // The cache's programs are for every subgoal, the others for the new ones.
-        let programs = async {
+        let programs_work = async {
             if let Some(cached) = cached {
                 return Ok((cached.affordances.clone(), StageSource::Cache));
             }
@@ -244,6 +247,11 @@ impl<S: PlanStages> SetupPipeline<S> {
             let programs = self.stages.affordances(&affordance_run, &at);
             let programs = within(scope.deadline, Stage::Affordances, programs).await?;
             Ok((programs, S::SOURCE))
+        };
+        let programs = async {
+            let programs = programs_work.await;
+            affordance_run.end();
+            programs
         };
         let ((status, status_source), (programs, programs_source)) = if S::STATUS_READS_PROGRAMS {
             let (programs, source) = programs.await?;

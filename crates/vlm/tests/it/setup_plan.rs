@@ -189,3 +189,30 @@ async fn the_token_limit_field_and_the_temperature_are_settings() {
         "{calls:?}"
     );
 }
+
+#[tokio::test]
+async fn stages_that_run_side_by_side_report_their_own_time() {
+    let (vlm, planner) = common::fake_vlm_planner().await;
+    // The programs take a second per query; the yes/no questions answer at once.
+    vlm.script(|s| {
+        s.delay
+            .insert(FakeStage::Satisfied, std::time::Duration::from_secs(1));
+    });
+    let outcome = planner.plan(&scene::request()).await.unwrap();
+    let seconds = |stage| {
+        outcome
+            .report
+            .stages
+            .iter()
+            .find(|s| s.stage == stage)
+            .unwrap()
+            .seconds
+    };
+    let (status, programs) = (seconds(Stage::InitialStatus), seconds(Stage::Affordances));
+    assert!(programs >= 1.0, "{programs}");
+    // Compared in one run: the status stage is not charged the programs' wait.
+    assert!(
+        status < programs / 3.0,
+        "status {status} s, programs {programs} s"
+    );
+}
