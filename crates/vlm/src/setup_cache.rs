@@ -35,6 +35,35 @@ impl SetupCacheKey {
     }
 }
 
+/// What a cached object list is keyed by: the same first image (by its pixels) with
+/// the same detection labels, task, model and prompts lists the same objects.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct ObjectsKey {
+    image: String,
+    labels: BTreeSet<String>,
+    task: String,
+    model: String,
+    prompt_version: String,
+}
+
+impl ObjectsKey {
+    pub fn new<S: AsRef<str>>(
+        image_pixels_sha256: &str,
+        labels: impl IntoIterator<Item = S>,
+        task: &str,
+        model: &str,
+        prompt_version: &str,
+    ) -> Self {
+        Self {
+            image: image_pixels_sha256.to_owned(),
+            labels: labels.into_iter().map(|l| l.as_ref().to_owned()).collect(),
+            task: task.split_whitespace().collect::<Vec<_>>().join(" "),
+            model: model.to_owned(),
+            prompt_version: prompt_version.to_owned(),
+        }
+    }
+}
+
 /// A cached plan: subgoals and one affordance source per subgoal.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CachedPlan {
@@ -53,6 +82,9 @@ pub struct CacheStats {
 #[derive(Debug)]
 pub struct SetupCache {
     plans: moka::future::Cache<SetupCacheKey, Arc<CachedPlan>>,
+    /// The objects stage's answers: a repeat episode of a scene skips its caption and
+    /// object list too.
+    objects: moka::future::Cache<ObjectsKey, Arc<Vec<String>>>,
     hits: AtomicU64,
     misses: AtomicU64,
 }
@@ -62,6 +94,7 @@ impl SetupCache {
     pub fn new(capacity: u64) -> Self {
         Self {
             plans: moka::future::Cache::new(capacity),
+            objects: moka::future::Cache::new(capacity),
             hits: AtomicU64::new(0),
             misses: AtomicU64::new(0),
         }
@@ -83,6 +116,16 @@ impl SetupCache {
     /// Stores the plan for `key`.
     pub async fn insert(&self, key: SetupCacheKey, plan: CachedPlan) {
         self.plans.insert(key, Arc::new(plan)).await;
+    }
+
+    /// The object list for `key`, if one was stored.
+    pub async fn objects(&self, key: &ObjectsKey) -> Option<Arc<Vec<String>>> {
+        self.objects.get(key).await
+    }
+
+    /// Stores the object list for `key`.
+    pub async fn insert_objects(&self, key: ObjectsKey, objects: Vec<String>) {
+        self.objects.insert(key, Arc::new(objects)).await;
     }
 
     /// Hits and misses so far.

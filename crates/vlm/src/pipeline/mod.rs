@@ -25,7 +25,7 @@ use crate::plan::{Plan, PlanOverrides, Subgoal, assemble};
 use crate::plan_check;
 use crate::planner::{SetupOutcome, SetupRequest};
 use crate::report::{SetupReport, StageSource};
-use crate::setup_cache::{CachedPlan, SetupCache, SetupCacheKey};
+use crate::setup_cache::{CachedPlan, ObjectsKey, SetupCache, SetupCacheKey};
 use crate::stage::Stage;
 use crate::stage_run::StageRun;
 use revision::Revision;
@@ -49,6 +49,18 @@ impl PlanCache {
 
     fn key(&self, task: &str, objects: &[String], model: &str) -> SetupCacheKey {
         SetupCacheKey::new(task, objects, model, &self.prompt_version)
+    }
+
+    /// The objects key of a request with an image; `None` without one.
+    fn objects_key(&self, input: &StageInput<'_>, model: &str) -> Option<ObjectsKey> {
+        let image = input.image?;
+        Some(ObjectsKey::new(
+            image.pixels_sha256(),
+            input.detections.iter().map(|d| d.label.as_str()),
+            input.task,
+            model,
+            &self.prompt_version,
+        ))
     }
 }
 
@@ -121,11 +133,27 @@ impl<S: PlanStages> SetupPipeline<S> {
 
         // 1. Objects.
         let run = StageRun::start(Stage::Objects);
-        let (objects, source) = if overrides.objects.is_empty() {
-            let objects = within(deadline, Stage::Objects, self.stages.objects(&run, &input));
-            (objects.await?, S::SOURCE)
-        } else {
+        let objects_key = self
+            .cache
+            .as_ref()
+            .and_then(|cache| cache.objects_key(&input, self.stages.model()));
+        let cached_objects = match (&self.cache, &objects_key) {
+            (Some(cache), Some(key)) if overrides.objects.is_empty() => {
+                cache.plans.objects(key).await
+            }
+            _ => None,
+        };
+        let (objects, source) = if !overrides.objects.is_empty() {
             (overrides.objects.clone(), StageSource::Override)
+        } else if let Some(objects) = cached_objects {
+            (objects.as_ref().clone(), StageSource::Cache)
+        } else {
+            let objects = within(deadline, Stage::Objects, self.stages.objects(&run, &input));
+            let objects = objects.await?;
+            if let (Some(cache), Some(key)) = (&self.cache, objects_key) {
+                cache.plans.insert_objects(key, objects.clone()).await;
+            }
+            (objects, S::SOURCE)
         };
         let labels = plan_check::label_table(&objects)?;
         report.push(run.finish(source, &mut warnings));

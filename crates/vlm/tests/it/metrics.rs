@@ -25,7 +25,8 @@ async fn queries_setups_and_cache_are_counted() {
     let get = |key: &str| seen.get(key).copied().unwrap_or(0);
     assert_eq!(
         get("t2reward_vlm_queries_total{backend=openai,outcome=ok,stage=objects}"),
-        4
+        2,
+        "the second setup takes the first one's object list from the cache"
     );
     assert_eq!(
         get("t2reward_vlm_queries_total{backend=openai,outcome=ok,stage=subgoals}"),

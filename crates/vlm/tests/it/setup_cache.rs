@@ -1,5 +1,6 @@
-//! A repeated task over the same objects reuses the cached subgoals and programs: the
-//! second setup asks only for the objects and the initial status.
+//! A repeated task over the same objects reuses the cached subgoals and programs, and
+//! on the same first image its object list too: the second setup asks only for the
+//! initial status.
 
 use crate::common;
 
@@ -18,8 +19,8 @@ async fn cache_hit_skips_subgoal_and_affordance_stages() {
     let second = planner.plan(&scene::request()).await.unwrap();
     assert!(second.report.cache_hit);
     assert_eq!(second.plan, first.plan);
-    // Only objects (2) and statuses (3) were asked again.
-    assert_eq!(vlm.calls().len(), 17);
+    // Only the statuses (3, one per subgoal) were asked again: N queries.
+    assert_eq!(vlm.calls().len(), 15);
     assert_eq!(vlm.count(FakeStage::Subgoals), 1);
     assert_eq!(vlm.count(FakeStage::Satisfied), 3);
     assert_eq!(vlm.count(FakeStage::Unsatisfied), 3);
@@ -27,13 +28,26 @@ async fn cache_hit_skips_subgoal_and_affordance_stages() {
     assert_eq!(
         common::stages(&second.report),
         [
-            (Stage::Objects, 2, StageSource::Vlm),
+            (Stage::Objects, 0, StageSource::Cache),
             (Stage::Subgoals, 0, StageSource::Cache),
             (Stage::InitialStatus, 3, StageSource::Vlm),
             (Stage::Affordances, 0, StageSource::Cache),
         ]
     );
-    assert_eq!(second.report.queries, 5);
+    assert_eq!(second.report.queries, 3);
+    // Another first image asks for its objects again, and still finds the plan.
+    let mut moved = scene::request();
+    let mut pixels = image::RgbImage::from_pixel(640, 480, image::Rgb([1, 2, 3]));
+    pixels.put_pixel(0, 0, image::Rgb([9, 9, 9]));
+    let mut png = std::io::Cursor::new(Vec::new());
+    pixels.write_to(&mut png, image::ImageFormat::Png).unwrap();
+    moved.image = Some(t2reward_vlm::query::PromptImage::from_encoded(png.into_inner()).unwrap());
+    let again = planner.plan(&moved).await.unwrap();
+    assert_eq!(
+        common::stages(&again.report)[0],
+        (Stage::Objects, 2, StageSource::Vlm)
+    );
+    assert!(again.report.cache_hit);
 
     // Another task is a miss.
     let mut other = scene::request();
