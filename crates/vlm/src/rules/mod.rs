@@ -60,18 +60,37 @@ impl PlanStages for RulesStages {
         RULES_MODEL
     }
 
+    /// The initial detections' labels, and every object the task names that the first
+    /// frame lacks (a cube still hidden in a drawer): those are tracked once detected.
     async fn objects(
         &self,
-        _run: &StageRun,
+        run: &StageRun,
         input: &StageInput<'_>,
     ) -> Result<Vec<String>, SetupError> {
-        let objects = plan_check::detection_labels(input.detections);
+        let mut objects = plan_check::detection_labels(input.detections);
         if objects.is_empty() {
             return Err(SetupError::invalid(
                 Stage::Objects,
                 "the rules planner takes its objects from the initial detections; send \
                  initial_detections or plan.objects",
             ));
+        }
+        while objects.len() < input.limits.max_objects {
+            let Err(err) = task_language::read_task(input.task, &objects) else {
+                break;
+            };
+            let Some(phrase) = err.unknown_object() else {
+                break;
+            };
+            let label = crate::label_match::label_from_name(phrase);
+            if label.is_empty() || objects.contains(&label) {
+                break;
+            }
+            run.warn(format!(
+                "the task names {label:?}, which the first frame does not show; it is \
+                 tracked from the frame it is first detected in"
+            ));
+            objects.push(label);
         }
         Ok(objects)
     }

@@ -10,7 +10,8 @@
 //! - `[put|place|move] X [to the|on the] left of Y`, and `right of`;
 //! - `open the X`.
 //!
-//! Clauses are separated by `;`, `.`, `, then` or `then`. Objects are matched to the
+//! Clauses are separated by `;`, `.`, `, then`, `then`, or an `and` (or a comma) before
+//! a verb; a preamble up to a colon ("Task: ...") is skipped. Objects are matched to the
 //! scene's labels ("block" reads as "cube"; a bare colour in a list takes the
 //! clause's noun, so "red" in "stack the cubes ..." is "red cube").
 
@@ -19,8 +20,27 @@ use crate::rules::relation::Relation;
 
 /// The text is outside the task language, or names objects the scene lacks.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("{0}")]
-pub struct TaskLanguageError(String);
+#[error("{message}")]
+pub struct TaskLanguageError {
+    message: String,
+    /// The object phrase that named no scene object, if that is what went wrong.
+    unknown_object: Option<String>,
+}
+
+#[allow(non_snake_case)]
+fn TaskLanguageError(message: String) -> TaskLanguageError {
+    TaskLanguageError {
+        message,
+        unknown_object: None,
+    }
+}
+
+impl TaskLanguageError {
+    /// The object phrase the scene lacks, when that is the error ("the apple").
+    pub fn unknown_object(&self) -> Option<&str> {
+        self.unknown_object.as_deref()
+    }
+}
 
 /// The supported forms, for error messages.
 pub const FORMS: &str = "\"place the cubes from the T into the matching colored bowl\", \
@@ -52,7 +72,7 @@ pub fn read_task(task: &str, labels: &[String]) -> Result<Vec<Relation>, TaskLan
 fn normalise_text(task: &str) -> String {
     let mut text = String::with_capacity(task.len());
     for c in task.to_lowercase().chars() {
-        if c.is_alphanumeric() || c == ' ' || c == ',' || c == ';' || c == '.' {
+        if c.is_alphanumeric() || matches!(c, ' ' | ',' | ';' | '.' | ':') {
             text.push(c);
         } else {
             text.push(' ');
@@ -60,7 +80,7 @@ fn normalise_text(task: &str) -> String {
     }
     text.split_whitespace()
         .map(|word| {
-            let (core, tail) = word.split_at(word.trim_end_matches([',', ';', '.']).len());
+            let (core, tail) = word.split_at(word.trim_end_matches([',', ';', '.', ':']).len());
             let core = match core {
                 "block" => "cube",
                 "blocks" => "cubes",
@@ -74,10 +94,20 @@ fn normalise_text(task: &str) -> String {
 }
 
 fn clauses(text: &str) -> Vec<String> {
-    text.replace(", then ", ";")
+    // A preamble ends at a colon ("task: put ...", "please do the following: ...").
+    let text = text.rsplit_once(':').map_or(text, |(_, rest)| rest);
+    let mut text = text
+        .replace(", then ", ";")
         .replace(" then ", ";")
-        .replace(", and then ", ";")
-        .split([';', '.'])
+        .replace(", and then ", ";");
+    // "put X in Y and put Z on W": an "and" before a verb starts a clause.
+    for verb in CLAUSE_VERBS {
+        text = text
+            .replace(&format!(", and {verb} "), &format!("; {verb} "))
+            .replace(&format!(" and {verb} "), &format!("; {verb} "))
+            .replace(&format!(", {verb} "), &format!("; {verb} "));
+    }
+    text.split([';', '.'])
         .map(|clause| clause.trim().trim_matches(',').trim().to_owned())
         .filter(|clause| !clause.is_empty())
         .collect()
@@ -119,14 +149,17 @@ impl<'a> Scene<'a> {
         }
         let phrase = phrase.trim();
         let phrase = phrase.strip_prefix("the ").unwrap_or(phrase);
-        Err(TaskLanguageError(format!(
-            "the task names {phrase:?}, which is none of the scene's objects [{}]",
-            self.labels
-                .iter()
-                .map(|label| format!("{label:?}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        )))
+        Err(TaskLanguageError {
+            message: format!(
+                "the task names {phrase:?}, which is none of the scene's objects [{}]",
+                self.labels
+                    .iter()
+                    .map(|label| format!("{label:?}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            unknown_object: Some(phrase.to_owned()),
+        })
     }
 
     fn clause(&self, clause: &str) -> Result<Vec<Relation>, TaskLanguageError> {
@@ -320,6 +353,11 @@ impl<'a> Scene<'a> {
     }
 }
 
+/// Verbs that begin a clause.
+const CLAUSE_VERBS: &[&str] = &[
+    "put", "place", "move", "set", "drop", "stack", "open", "line up", "arrange",
+];
+
 fn strip_verb(text: &str) -> &str {
     let text = text.trim();
     for verb in ["put ", "place ", "move ", "set ", "drop "] {
@@ -421,6 +459,32 @@ mod tests {
             ),
             ["The green cube is on the left of the red cube."]
         );
+    }
+
+    #[test]
+    fn preambles_and_clauses_joined_by_and() {
+        let scene = labels(&["red cube", "blue cube", "red bowl", "gray tray"]);
+        let relations = read_task(
+            "Your task: put the red cube in the red bowl and place the blue cube on the gray tray",
+            &scene,
+        )
+        .unwrap();
+        assert_eq!(
+            sentences(&relations),
+            [
+                "The red cube is inside the red bowl.",
+                "The blue cube is on top of the gray tray."
+            ]
+        );
+    }
+
+    #[test]
+    fn an_object_the_scene_lacks_is_named_in_the_error() {
+        let scene = labels(&["red bowl"]);
+        let err = read_task("Put the apple in the red bowl", &scene).unwrap_err();
+        assert_eq!(err.unknown_object(), Some("apple"));
+        let err = read_task("Dance around the table", &scene).unwrap_err();
+        assert_eq!(err.unknown_object(), None);
     }
 
     #[test]

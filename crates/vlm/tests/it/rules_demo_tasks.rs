@@ -248,6 +248,28 @@ async fn cleanup_desk() {
 }
 
 #[tokio::test]
+async fn an_object_the_first_frame_lacks_is_kept_and_tracked_once_seen() {
+    let outcome = RulesPlanner::new()
+        .plan(&request(
+            "Put the red cube in the blue bowl",
+            scene::detections(),
+        ))
+        .await
+        .unwrap();
+    assert!(outcome.plan.objects.contains(&"blue bowl".to_owned()));
+    assert_eq!(outcome.plan.subgoals[0].references, ["blue bowl"]);
+    assert!(
+        outcome
+            .report
+            .warnings
+            .iter()
+            .any(|w| w.contains("\"blue bowl\", which the first frame does not show")),
+        "{:?}",
+        outcome.report.warnings
+    );
+}
+
+#[tokio::test]
 async fn outside_the_task_language_is_invalid_argument() {
     let err = RulesPlanner::new()
         .plan(&request("Juggle the cubes", scene::detections()))
@@ -255,16 +277,6 @@ async fn outside_the_task_language_is_invalid_argument() {
         .unwrap_err();
     assert_eq!(err.kind(), ErrorKind::InvalidArgument);
     assert!(err.to_string().contains("open the X"), "{err}");
-
-    let err = RulesPlanner::new()
-        .plan(&request(
-            "Put the red cube in the blue bowl",
-            scene::detections(),
-        ))
-        .await
-        .unwrap_err();
-    assert_eq!(err.kind(), ErrorKind::InvalidArgument);
-    assert!(err.to_string().contains("\"blue bowl\""), "{err}");
 
     let err = RulesPlanner::new()
         .plan(&request(scene::TASK, Vec::new()))
