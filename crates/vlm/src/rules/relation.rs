@@ -14,6 +14,12 @@ pub enum Relation {
     LeftOf { target: String, reference: String },
     /// The mirror image of `LeftOf`.
     RightOf { target: String, reference: String },
+    /// Either band of `LeftOf` and `RightOf`.
+    NextTo { target: String, reference: String },
+    /// Nearer the camera: a band below the reference in the image, as wide as it.
+    InFrontOf { target: String, reference: String },
+    /// Farther from the camera: a band above the reference in the image.
+    Behind { target: String, reference: String },
     /// The target (a drawer) has moved away from where it started.
     Opened { target: String },
 }
@@ -43,7 +49,13 @@ impl Relation {
         let Some(reference) = references.first().cloned() else {
             return (has("open") || has("opened")).then_some(Relation::Opened { target });
         };
-        if has("left") {
+        if has("next") || has("beside") {
+            Some(Relation::NextTo { target, reference })
+        } else if has("front") {
+            Some(Relation::InFrontOf { target, reference })
+        } else if has("behind") {
+            Some(Relation::Behind { target, reference })
+        } else if has("left") {
             Some(Relation::LeftOf { target, reference })
         } else if has("right") {
             Some(Relation::RightOf { target, reference })
@@ -63,6 +75,9 @@ impl Relation {
             | Relation::OnTopOf { target, .. }
             | Relation::LeftOf { target, .. }
             | Relation::RightOf { target, .. }
+            | Relation::NextTo { target, .. }
+            | Relation::InFrontOf { target, .. }
+            | Relation::Behind { target, .. }
             | Relation::Opened { target } => target,
         }
     }
@@ -73,7 +88,10 @@ impl Relation {
             Relation::Inside { reference, .. }
             | Relation::OnTopOf { reference, .. }
             | Relation::LeftOf { reference, .. }
-            | Relation::RightOf { reference, .. } => vec![reference.clone()],
+            | Relation::RightOf { reference, .. }
+            | Relation::NextTo { reference, .. }
+            | Relation::InFrontOf { reference, .. }
+            | Relation::Behind { reference, .. } => vec![reference.clone()],
             Relation::Opened { .. } => Vec::new(),
         }
     }
@@ -93,6 +111,15 @@ impl Relation {
             Relation::RightOf { target, reference } => {
                 format!("The {target} is on the right of the {reference}.")
             }
+            Relation::NextTo { target, reference } => {
+                format!("The {target} is next to the {reference}.")
+            }
+            Relation::InFrontOf { target, reference } => {
+                format!("The {target} is in front of the {reference}.")
+            }
+            Relation::Behind { target, reference } => {
+                format!("The {target} is behind the {reference}.")
+            }
             Relation::Opened { target } => format!("The {target} is open."),
         }
     }
@@ -105,6 +132,19 @@ impl Relation {
             Relation::OnTopOf { reference, .. } => inside(reference),
             Relation::LeftOf { reference, .. } => beside(reference, Side::Left),
             Relation::RightOf { reference, .. } => beside(reference, Side::Right),
+            Relation::NextTo { reference, .. } => {
+                let (setup, left) = beside(reference, Side::Left);
+                let (_, right) = beside(reference, Side::Right);
+                (setup, format!("{left} | {right}"))
+            }
+            Relation::InFrontOf { reference, .. } => (
+                format!("r = boxes[{}]", literal(reference)),
+                "rect(r.x1, r.y2 + 0.25 * r.height, r.x2, r.y2 + 1.75 * r.height)".to_owned(),
+            ),
+            Relation::Behind { reference, .. } => (
+                format!("r = boxes[{}]", literal(reference)),
+                "rect(r.x1, r.y1 - 1.75 * r.height, r.x2, r.y1 - 0.25 * r.height)".to_owned(),
+            ),
             Relation::Opened { target } => {
                 let setup = format!("d = initial[{}]", literal(target));
                 let still = format!(

@@ -15,7 +15,7 @@
 //! scene's labels ("block" reads as "cube"; a bare colour in a list takes the
 //! clause's noun, so "red" in "stack the cubes ..." is "red cube").
 
-use crate::label_match::normalise;
+use crate::label_match::{LabelMatcher, normalise};
 use crate::rules::relation::Relation;
 
 /// The text is outside the task language, or names objects the scene lacks.
@@ -45,8 +45,10 @@ impl TaskLanguageError {
 /// The supported forms, for error messages.
 pub const FORMS: &str = "\"place the cubes from the T into the matching colored bowl\", \
 \"stack the cubes in the order A, B, C\", \"stack A on B\", \
-\"line up the cubes from left to right in the order A, B, C\", \"put X in Y\", \
-\"put X on Y\", \"X left of Y\", \"X right of Y\", \"open the X\"";
+\"line up the cubes from left to right in the order A, B, C\", \
+\"put|place|move X [and Y | each X | every X | all Xs] in|into|inside|on|onto|on top of|\
+next to|beside|left of|right of|in front of|behind|above|below Z\", \"open the X\"; \
+clauses joined by \"then\", \";\" or \"and\" before a verb";
 
 /// The relations a task asks for, over `labels` (the scene's object labels).
 pub fn read_task(task: &str, labels: &[String]) -> Result<Vec<Relation>, TaskLanguageError> {
@@ -147,6 +149,13 @@ impl<'a> Scene<'a> {
         {
             return Ok(label);
         }
+        // "the cube" when the scene has one cube, "the round bowl" for "green bowl"; a
+        // short object phrase only, never a clause's remainder.
+        if words.len() <= 4
+            && let Some(found) = LabelMatcher::new(self.labels).match_name(phrase)
+        {
+            return Ok(found.label);
+        }
         let phrase = phrase.trim();
         let phrase = phrase.strip_prefix("the ").unwrap_or(phrase);
         Err(TaskLanguageError {
@@ -163,7 +172,24 @@ impl<'a> Scene<'a> {
     }
 
     fn clause(&self, clause: &str) -> Result<Vec<Relation>, TaskLanguageError> {
-        let clause = clause.trim_start_matches("and ").trim();
+        let mut clause = clause.trim_start_matches("and ").trim();
+        // Words that only pace the instructions.
+        while let Some(rest) = ["please ", "first ", "then ", "now ", "next ", "finally "]
+            .iter()
+            .find_map(|lead| clause.strip_prefix(lead))
+        {
+            clause = rest.trim();
+        }
+        // "put X in Y and the Z on W": each part with its own relation is a clause.
+        let parts: Vec<&str> = clause.split(" and ").collect();
+        let ordered = clause.contains(" order ");
+        if !ordered && parts.len() > 1 && parts.iter().all(|part| has_relation(part)) {
+            let mut relations = Vec::new();
+            for part in parts {
+                relations.extend(self.clause(part)?);
+            }
+            return Ok(relations);
+        }
         if let Some(rest) = clause.strip_prefix("open ") {
             return Ok(vec![Relation::Opened {
                 target: self.resolve(rest, None)?,
@@ -175,22 +201,66 @@ impl<'a> Scene<'a> {
         if clause.starts_with("line up ") || clause.starts_with("arrange ") {
             return self.line(clause);
         }
-        for (marker, left) in [
-            (" to the left of ", true),
-            (" on the left of ", true),
-            (" left of ", true),
-            (" to the right of ", false),
-            (" on the right of ", false),
-            (" right of ", false),
-        ] {
+        type Make = fn(String, String) -> Relation;
+        let beside: [(&str, Make); 12] = [
+            (" to the left of ", |target, reference| Relation::LeftOf {
+                target,
+                reference,
+            }),
+            (" on the left of ", |target, reference| Relation::LeftOf {
+                target,
+                reference,
+            }),
+            (" left of ", |target, reference| Relation::LeftOf {
+                target,
+                reference,
+            }),
+            (" to the right of ", |target, reference| Relation::RightOf {
+                target,
+                reference,
+            }),
+            (" on the right of ", |target, reference| Relation::RightOf {
+                target,
+                reference,
+            }),
+            (" right of ", |target, reference| Relation::RightOf {
+                target,
+                reference,
+            }),
+            (" next to ", |target, reference| Relation::NextTo {
+                target,
+                reference,
+            }),
+            (" beside ", |target, reference| Relation::NextTo {
+                target,
+                reference,
+            }),
+            (" in front of ", |target, reference| Relation::InFrontOf {
+                target,
+                reference,
+            }),
+            (" behind ", |target, reference| Relation::Behind {
+                target,
+                reference,
+            }),
+            (" above ", |target, reference| Relation::OnTopOf {
+                target,
+                reference,
+            }),
+            // X below Y: Y ends up on X.
+            (" below ", |target, reference| Relation::OnTopOf {
+                target: reference,
+                reference: target,
+            }),
+        ];
+        for (marker, make) in beside {
             if let Some((before, after)) = clause.split_once(marker) {
-                let target = self.resolve(strip_verb(before), None)?;
                 let reference = self.resolve(after, None)?;
-                return Ok(vec![if left {
-                    Relation::LeftOf { target, reference }
-                } else {
-                    Relation::RightOf { target, reference }
-                }]);
+                return self
+                    .targets(strip_verb(before))?
+                    .into_iter()
+                    .map(|target| Ok(make(target, reference.clone())))
+                    .collect();
             }
         }
         for (marker, on) in [
@@ -203,13 +273,11 @@ impl<'a> Scene<'a> {
         ] {
             if let Some((before, after)) = clause.split_once(marker) {
                 let reference = self.resolve(after, None)?;
-                return strip_verb(before)
-                    .split(" and ")
-                    .flat_map(|part| part.split(','))
-                    .map(str::trim)
-                    .filter(|part| !part.is_empty())
-                    .map(|part| {
-                        let target = self.resolve(part, None)?;
+                return self
+                    .targets(strip_verb(before))?
+                    .into_iter()
+                    .filter(|target| *target != reference)
+                    .map(|target| {
                         Ok(if on {
                             Relation::OnTopOf {
                                 target,
@@ -228,6 +296,38 @@ impl<'a> Scene<'a> {
         Err(TaskLanguageError(format!(
             "the rules planner cannot read {clause:?}; it reads {FORMS}"
         )))
+    }
+
+    /// The objects a clause moves: `x`, `x and y`, `x, y and z`, or every object of a
+    /// kind (`each cube`, `every cube`, `all cubes`, `all the cubes`, `the cubes`);
+    /// `from the T` after them is skipped.
+    fn targets(&self, text: &str) -> Result<Vec<String>, TaskLanguageError> {
+        // Where the objects come from does not change what they must end up as.
+        let text = text.split(" from ").next().unwrap_or(text).trim();
+        for quantifier in ["each ", "every ", "all the ", "all ", "the "] {
+            if let Some(kind) = text.strip_prefix(quantifier) {
+                let noun = normalise(kind);
+                let plural = kind.trim().ends_with('s') || quantifier != "the ";
+                if let ([noun], true) = (noun.as_slice(), plural) {
+                    let all: Vec<String> = self
+                        .labels
+                        .iter()
+                        .zip(&self.normalised)
+                        .filter(|(_, normal)| normal.rsplit(' ').next() == Some(noun.as_str()))
+                        .map(|(label, _)| label.clone())
+                        .collect();
+                    if !all.is_empty() {
+                        return Ok(all);
+                    }
+                }
+            }
+        }
+        text.split(" and ")
+            .flat_map(|part| part.split(','))
+            .map(str::trim)
+            .filter(|part| !part.is_empty())
+            .map(|part| self.resolve(part, None))
+            .collect()
     }
 
     /// `the cubes in the order a, b, c [with the a cube on top]` or `a on b on c`.
@@ -351,6 +451,29 @@ impl<'a> Scene<'a> {
         }
         Ok(relations)
     }
+}
+
+/// Whether a clause part states a relation of its own (not a list item).
+fn has_relation(part: &str) -> bool {
+    let part = format!(" {part} ");
+    [
+        " in ",
+        " into ",
+        " inside ",
+        " on ",
+        " onto ",
+        " left of ",
+        " right of ",
+        " next to ",
+        " beside ",
+        " front of ",
+        " behind ",
+        " above ",
+        " below ",
+    ]
+    .iter()
+    .any(|marker| part.contains(marker))
+        || part.trim_start().starts_with("open ")
 }
 
 /// Verbs that begin a clause.

@@ -15,6 +15,7 @@ mod plan_limits;
 mod recheck;
 mod retries;
 mod rules_demo_tasks;
+mod rules_phrasings;
 mod setup_cache;
 mod setup_plan;
 mod vqa_concurrency;
