@@ -1,6 +1,9 @@
 //! The VLM backend trait: one chat-style question in, text out.
 
+use std::future::Future;
+
 use futures::future::BoxFuture;
+use serde_json::Value;
 
 use crate::error::VlmError;
 use crate::query::VlmQuery;
@@ -12,6 +15,36 @@ pub struct Sampling {
     pub max_tokens: u32,
     pub token_limit_field: crate::config::TokenLimitField,
     pub temperature: f64,
+}
+
+impl Sampling {
+    /// The response of `post(max_tokens)` whose answer was not cut at the token limit
+    /// (`cut` says whether it was): asked once with `max_tokens`, and once more with
+    /// twice the room. A truncated answer is never parsed as if it were whole.
+    pub(crate) async fn untruncated<F, Fut>(
+        &self,
+        backend: &'static str,
+        mut post: F,
+        cut: impl Fn(&Value) -> bool,
+    ) -> Result<Value, VlmError>
+    where
+        F: FnMut(u32) -> Fut,
+        Fut: Future<Output = Result<Value, VlmError>>,
+    {
+        let retried_with = self.max_tokens.saturating_mul(2);
+        for max_tokens in [self.max_tokens, retried_with] {
+            let response = post(max_tokens).await?;
+            if !cut(&response) {
+                return Ok(response);
+            }
+            tracing::debug!(backend, max_tokens, "answer cut at the token limit");
+        }
+        Err(VlmError::Truncated {
+            backend,
+            max_tokens: self.max_tokens,
+            retried_with,
+        })
+    }
 }
 
 /// A vision-language model that answers one question at a time. Implementations limit

@@ -69,34 +69,30 @@ impl OpenAiBackend {
     }
 
     async fn ask(&self, query: &VlmQuery) -> Result<String, VlmError> {
-        // A truncated answer is asked again once with twice the room, then reported;
-        // it is never parsed as if it were whole.
-        let retried_with = self.sampling.max_tokens.saturating_mul(2);
-        for max_tokens in [self.sampling.max_tokens, retried_with] {
-            let response = self
-                .transport
-                .post_json(&self.url, &self.headers, &self.body(query, max_tokens))
-                .await?;
-            if response
-                .pointer("/choices/0/finish_reason")
-                .and_then(Value::as_str)
-                == Some("length")
-            {
-                tracing::debug!(backend = NAME, max_tokens, "answer cut at the token limit");
-                continue;
-            }
-            return answer_text(&response).ok_or_else(|| VlmError::Malformed {
-                backend: NAME,
-                message: format!(
-                    "no choices[0].message.content in {}",
-                    crate::error::quote(&response.to_string(), 200)
-                ),
-            });
-        }
-        Err(VlmError::Truncated {
+        let response = self
+            .sampling
+            .untruncated(
+                NAME,
+                |max_tokens| async move {
+                    let body = self.body(query, max_tokens);
+                    self.transport
+                        .post_json(&self.url, &self.headers, &body)
+                        .await
+                },
+                |response| {
+                    response
+                        .pointer("/choices/0/finish_reason")
+                        .and_then(Value::as_str)
+                        == Some("length")
+                },
+            )
+            .await?;
+        answer_text(&response).ok_or_else(|| VlmError::Malformed {
             backend: NAME,
-            max_tokens: self.sampling.max_tokens,
-            retried_with,
+            message: format!(
+                "no choices[0].message.content in {}",
+                crate::error::quote(&response.to_string(), 200)
+            ),
         })
     }
 }
