@@ -37,7 +37,10 @@
 //!   whether it was seen this frame, the initial box) and writes into a [`Scratch`],
 //!   returning an [`Outcome`]: `d0`/`d1` over the image diagonal, not observed, or
 //!   undefined with an [`UndefinedKind`]. It allocates nothing, cannot loop and never
-//!   panics. [`AffordanceProgram::explain`] also returns both regions, for tools.
+//!   panics. [`AffordanceProgram::explain`] also returns both regions, for tools, and
+//!   [`AffordanceProgram::worst_case_cost`] bounds an evaluation's work from the static
+//!   rectangle bounds, so a host can refuse a costly plan before its first frame
+//!   (`fixtures/costly.py` is the costliest kind of program).
 //! - [`geometry`] holds the value types: [`Point`], [`Rect`], [`ImageSize`] and
 //!   [`Region`], a union of rectangles with union, intersection, difference and
 //!   point distance.
