@@ -142,8 +142,10 @@ fn open(request: pb::OpenEpisodeRequest) {
         let detections = labels
             .iter()
             .enumerate()
+            // Every other object by its index, as batched clients name them.
             .map(|(i, label)| pb::Detection {
-                label: label.clone(),
+                label: if i % 2 == 0 { label.clone() } else { String::new() },
+                label_index: (i % 2 == 1).then_some(i as u32),
                 r#box: Some(pb::BoundingBox {
                     x1: w * 0.1 + i as f32,
                     y1: h * 0.1,
@@ -180,6 +182,22 @@ fuzz_target!(|data: &[u8]| {
         .is_ok()
         {
             frames(&mut inside_episode(), &request.frames);
+        }
+    }
+    if let Ok(request) = pb::StepBatchRequest::decode(data)
+        && validate::count(
+            FieldPath::new("frames"),
+            request.frames.len(),
+            limits().max_frames_per_request,
+        )
+        .is_ok()
+    {
+        // Entries fail on their own: every entry's frame is tried, in order.
+        let mut episode = inside_episode();
+        for entry in &request.frames {
+            if let Some(frame) = &entry.frame {
+                apply_checked(&mut episode, frame);
+            }
         }
     }
     if let Ok(request) = pb::OpenEpisodeRequest::decode(data) {

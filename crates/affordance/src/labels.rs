@@ -84,6 +84,13 @@ impl LabelTable {
         self.slots.get(label).copied()
     }
 
+    /// The slot at position `index` (the label's position in the table), if there is
+    /// one: how a client that names objects by index is resolved without hashing.
+    pub fn slot_at(&self, index: usize) -> Option<Slot> {
+        // The table holds at most MAX_LABELS, so an index below its length fits.
+        (index < self.len()).then_some(Slot(index as u32))
+    }
+
     /// The label in `slot`.
     pub fn label(&self, slot: Slot) -> Option<&str> {
         self.labels.get(slot.index()).map(String::as_str)
@@ -131,6 +138,15 @@ mod tests {
             t.iter().map(|(_, l)| l).collect::<Vec<_>>(),
             ["red cube", "red bowl"]
         );
+    }
+
+    #[test]
+    fn slots_by_position_are_the_labels_slots_and_end_with_the_table() {
+        let t = LabelTable::new(["red cube", "red bowl"]).unwrap();
+        assert_eq!(t.slot_at(0), t.slot("red cube"));
+        assert_eq!(t.slot_at(1), t.slot("red bowl"));
+        assert_eq!(t.slot_at(2), None);
+        assert_eq!(t.slot_at(usize::MAX), None);
     }
 
     #[test]

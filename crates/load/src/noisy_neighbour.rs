@@ -70,6 +70,7 @@ fn detection(label: &str, x: f32) -> pb::Detection {
             y2: 330.0,
         }),
         score: 0.9,
+        label_index: None,
     }
 }
 

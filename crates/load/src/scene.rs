@@ -155,6 +155,7 @@ fn detection(label: String, cx: f32, cy: f32, w: f32, h: f32) -> pb::Detection {
             y2: cy + 0.5 * h,
         }),
         score: 0.9,
+        label_index: None,
     }
 }
 

@@ -14,8 +14,10 @@ pub struct RequestLimits {
     pub max_image_pixels: u64,
     /// Detections in one frame (and initial detections).
     pub max_detections_per_frame: usize,
-    /// Frames in one PushFrames call.
+    /// Frames in one PushFrames call or StepBatch message.
     pub max_frames_per_request: usize,
+    /// Episodes in one OpenEpisodes call.
+    pub max_open_per_request: usize,
     /// Bytes of one detection or object label.
     pub max_label_bytes: usize,
     /// Bytes of the task text.
@@ -42,6 +44,7 @@ impl Default for RequestLimits {
             max_image_pixels: 4096 * 4096,
             max_detections_per_frame: 256,
             max_frames_per_request: 1024,
+            max_open_per_request: 256,
             max_label_bytes: 256,
             max_task_bytes: 4096,
             max_affordance_bytes: 16 * 1024,

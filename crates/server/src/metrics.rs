@@ -29,6 +29,7 @@ pub const EPISODES_CLOSED: &str = "t2reward_episodes_closed_total";
 pub const FRAMES: &str = "t2reward_frames_total";
 pub const DECISIONS: &str = "t2reward_decisions_total";
 pub const FRAME_DURATION: &str = "t2reward_frame_duration_seconds";
+pub const FRAME_LATENCY: &str = "t2reward_frame_seconds";
 pub const AFFORDANCE_ERRORS: &str = "t2reward_affordance_errors_total";
 pub const AUTH_FAILURES: &str = "t2reward_auth_failures_total";
 pub const EPISODES_LIMIT: &str = "t2reward_episodes_limit";
@@ -39,6 +40,13 @@ pub const DEGENERATE_WEIGHTS: &str = "t2reward_degenerate_weights_total";
 const LATENCY_BUCKETS: &[f64] = &[
     0.00005, 0.0001, 0.00025, 0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0,
     2.5, 5.0, 10.0, 30.0, 60.0, 120.0,
+];
+
+/// Buckets for a frame's time in the server, received to answered: 10 µs to 1 s, finest
+/// around the 1-5 ms where a tail target lies.
+const FRAME_LATENCY_BUCKETS: &[f64] = &[
+    0.00001, 0.000025, 0.00005, 0.0001, 0.00025, 0.0005, 0.00075, 0.001, 0.0015, 0.002, 0.003,
+    0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1.0,
 ];
 
 /// Buckets for the in-process cost of one frame: 1 µs to 10 ms.
@@ -55,6 +63,9 @@ pub fn handle() -> &'static PrometheusHandle {
     HANDLE.get_or_init(|| {
         let builder = PrometheusBuilder::new()
             .set_buckets_for_metric(Matcher::Full(FRAME_DURATION.into()), FRAME_BUCKETS)
+            .and_then(|b| {
+                b.set_buckets_for_metric(Matcher::Full(FRAME_LATENCY.into()), FRAME_LATENCY_BUCKETS)
+            })
             .and_then(|b| {
                 b.set_buckets_for_metric(Matcher::Suffix("_seconds".into()), LATENCY_BUCKETS)
             });
@@ -95,6 +106,13 @@ fn describe() {
         FRAME_DURATION,
         metrics::Unit::Seconds,
         "In-process cost of applying one frame."
+    );
+    metrics::describe_histogram!(
+        FRAME_LATENCY,
+        metrics::Unit::Seconds,
+        "Time from a frame's message arriving to its reply being handed to the transport, \
+         by path (stream: StreamFrames, batch: StepBatch, push: PushFrames); queueing in the \
+         server included."
     );
     metrics::describe_counter!(
         AFFORDANCE_ERRORS,
@@ -143,6 +161,31 @@ pub fn frame_applied(decision: bool, took: Duration) {
         metrics::counter!(DECISIONS).increment(1);
     }
     metrics::histogram!(FRAME_DURATION).record(took.as_secs_f64());
+}
+
+/// How frames arrive, the values of the `path` label of [`frame_latency`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FramePath {
+    Stream,
+    Batch,
+    Push,
+}
+
+impl FramePath {
+    const fn as_str(self) -> &'static str {
+        match self {
+            Self::Stream => "stream",
+            Self::Batch => "batch",
+            Self::Push => "push",
+        }
+    }
+}
+
+/// `frames` frames that arrived together were answered `took` after their message
+/// arrived.
+pub fn frame_latency(path: FramePath, frames: usize, took: Duration) {
+    metrics::histogram!(FRAME_LATENCY, "path" => path.as_str())
+        .record_many(took.as_secs_f64(), frames);
 }
 
 /// An affordance undefined on a frame, by the evaluator's kind.

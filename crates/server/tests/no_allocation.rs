@@ -13,7 +13,7 @@ use stats_alloc::{INSTRUMENTED_SYSTEM, Region, StatsAlloc};
 use t2reward_affordance::{ImageSize, Rect};
 use t2reward_filter::FilterConfig;
 use t2reward_server::core::episode::{Episode, EpisodeInit};
-use t2reward_server::core::frame::{CheckedDetection, CheckedFrame};
+use t2reward_server::core::frame::{CheckedDetection, CheckedFrame, ObjectRef};
 use t2reward_server::limits::RequestLimits;
 use t2reward_vlm::plan::{Plan, Subgoal};
 
@@ -60,7 +60,7 @@ fn episode() -> Episode {
         max_frame_cost: RequestLimits::default().max_frame_cost,
     };
     let bowl = |label| CheckedDetection {
-        label,
+        object: ObjectRef::Label(label),
         rect: Rect::new(400.0, 250.0, 500.0, 330.0).unwrap(),
         score: 1.0,
     };
@@ -68,20 +68,24 @@ fn episode() -> Episode {
 }
 
 /// The detections of frame `i`: the red cube slides into its bowl; the blue cube is
-/// missing every third frame; an unknown label and a repeated one now and then.
+/// missing every third frame; an unknown label and a repeated one now and then. The
+/// blue bowl is named by its index in the plan's objects, as batched clients do.
 fn detections(i: u64) -> Vec<CheckedDetection<'static>> {
     let t = (i as f64 / 200.0).min(1.0);
     let (cx, cy) = (115.0 + t * (450.0 - 115.0), 315.0 + t * (290.0 - 315.0));
     let square = |x: f64, y: f64| Rect::new(x - 15.0, y - 15.0, x + 15.0, y + 15.0).unwrap();
     let detection = |label, rect| CheckedDetection {
-        label,
+        object: ObjectRef::Label(label),
         rect,
         score: 0.9,
     };
     let mut list = vec![
         detection("red cube", square(cx, cy)),
         detection("red bowl", Rect::new(400.0, 250.0, 500.0, 330.0).unwrap()),
-        detection("blue bowl", Rect::new(100.0, 250.0, 200.0, 330.0).unwrap()),
+        CheckedDetection {
+            object: ObjectRef::Index(3),
+            ..detection("", Rect::new(100.0, 250.0, 200.0, 330.0).unwrap())
+        },
     ];
     if !i.is_multiple_of(3) {
         list.push(detection("blue cube", square(300.0, 100.0)));

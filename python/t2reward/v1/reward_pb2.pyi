@@ -56,14 +56,16 @@ class BoundingBox(_message.Message):
     def __init__(self, x1: _Optional[float] = ..., y1: _Optional[float] = ..., x2: _Optional[float] = ..., y2: _Optional[float] = ...) -> None: ...
 
 class Detection(_message.Message):
-    __slots__ = ("label", "box", "score")
+    __slots__ = ("label", "box", "score", "label_index")
     LABEL_FIELD_NUMBER: _ClassVar[int]
     BOX_FIELD_NUMBER: _ClassVar[int]
     SCORE_FIELD_NUMBER: _ClassVar[int]
+    LABEL_INDEX_FIELD_NUMBER: _ClassVar[int]
     label: str
     box: BoundingBox
     score: float
-    def __init__(self, label: _Optional[str] = ..., box: _Optional[_Union[BoundingBox, _Mapping]] = ..., score: _Optional[float] = ...) -> None: ...
+    label_index: int
+    def __init__(self, label: _Optional[str] = ..., box: _Optional[_Union[BoundingBox, _Mapping]] = ..., score: _Optional[float] = ..., label_index: _Optional[int] = ...) -> None: ...
 
 class Frame(_message.Message):
     __slots__ = ("index", "detections", "decision")
@@ -282,6 +284,66 @@ class PushFramesResponse(_message.Message):
     frames_seen: int
     def __init__(self, updates: _Optional[_Iterable[_Union[RewardUpdate, _Mapping]]] = ..., h_hat: _Optional[_Iterable[float]] = ..., frames_seen: _Optional[int] = ...) -> None: ...
 
+class EpisodeFrame(_message.Message):
+    __slots__ = ("episode_id", "frame")
+    EPISODE_ID_FIELD_NUMBER: _ClassVar[int]
+    FRAME_FIELD_NUMBER: _ClassVar[int]
+    episode_id: str
+    frame: Frame
+    def __init__(self, episode_id: _Optional[str] = ..., frame: _Optional[_Union[Frame, _Mapping]] = ...) -> None: ...
+
+class StepBatchRequest(_message.Message):
+    __slots__ = ("frames",)
+    FRAMES_FIELD_NUMBER: _ClassVar[int]
+    frames: _containers.RepeatedCompositeFieldContainer[EpisodeFrame]
+    def __init__(self, frames: _Optional[_Iterable[_Union[EpisodeFrame, _Mapping]]] = ...) -> None: ...
+
+class EntryError(_message.Message):
+    __slots__ = ("code", "message", "kind")
+    CODE_FIELD_NUMBER: _ClassVar[int]
+    MESSAGE_FIELD_NUMBER: _ClassVar[int]
+    KIND_FIELD_NUMBER: _ClassVar[int]
+    code: int
+    message: str
+    kind: str
+    def __init__(self, code: _Optional[int] = ..., message: _Optional[str] = ..., kind: _Optional[str] = ...) -> None: ...
+
+class StepResult(_message.Message):
+    __slots__ = ("episode_id", "update", "error")
+    EPISODE_ID_FIELD_NUMBER: _ClassVar[int]
+    UPDATE_FIELD_NUMBER: _ClassVar[int]
+    ERROR_FIELD_NUMBER: _ClassVar[int]
+    episode_id: str
+    update: RewardUpdate
+    error: EntryError
+    def __init__(self, episode_id: _Optional[str] = ..., update: _Optional[_Union[RewardUpdate, _Mapping]] = ..., error: _Optional[_Union[EntryError, _Mapping]] = ...) -> None: ...
+
+class StepBatchResponse(_message.Message):
+    __slots__ = ("results",)
+    RESULTS_FIELD_NUMBER: _ClassVar[int]
+    results: _containers.RepeatedCompositeFieldContainer[StepResult]
+    def __init__(self, results: _Optional[_Iterable[_Union[StepResult, _Mapping]]] = ...) -> None: ...
+
+class OpenEpisodesRequest(_message.Message):
+    __slots__ = ("episodes",)
+    EPISODES_FIELD_NUMBER: _ClassVar[int]
+    episodes: _containers.RepeatedCompositeFieldContainer[OpenEpisodeRequest]
+    def __init__(self, episodes: _Optional[_Iterable[_Union[OpenEpisodeRequest, _Mapping]]] = ...) -> None: ...
+
+class OpenResult(_message.Message):
+    __slots__ = ("episode", "error")
+    EPISODE_FIELD_NUMBER: _ClassVar[int]
+    ERROR_FIELD_NUMBER: _ClassVar[int]
+    episode: OpenEpisodeResponse
+    error: EntryError
+    def __init__(self, episode: _Optional[_Union[OpenEpisodeResponse, _Mapping]] = ..., error: _Optional[_Union[EntryError, _Mapping]] = ...) -> None: ...
+
+class OpenEpisodesResponse(_message.Message):
+    __slots__ = ("results",)
+    RESULTS_FIELD_NUMBER: _ClassVar[int]
+    results: _containers.RepeatedCompositeFieldContainer[OpenResult]
+    def __init__(self, results: _Optional[_Iterable[_Union[OpenResult, _Mapping]]] = ...) -> None: ...
+
 class RecheckRequest(_message.Message):
     __slots__ = ("episode_id", "image", "detections")
     EPISODE_ID_FIELD_NUMBER: _ClassVar[int]
@@ -347,7 +409,7 @@ class TraceRow(_message.Message):
     def __init__(self, frame_index: _Optional[int] = ..., h_hat: _Optional[_Iterable[float]] = ..., reward: _Optional[float] = ...) -> None: ...
 
 class GetEpisodeResponse(_message.Message):
-    __slots__ = ("episode_id", "task", "plan", "h_hat", "counters", "trace", "filter", "labels", "image_size", "age_seconds", "idle_seconds", "last_evidence")
+    __slots__ = ("episode_id", "task", "plan", "h_hat", "counters", "trace", "trace_off", "filter", "labels", "image_size", "age_seconds", "idle_seconds", "last_evidence")
     class LabelsEntry(_message.Message):
         __slots__ = ("key", "value")
         KEY_FIELD_NUMBER: _ClassVar[int]
@@ -361,6 +423,7 @@ class GetEpisodeResponse(_message.Message):
     H_HAT_FIELD_NUMBER: _ClassVar[int]
     COUNTERS_FIELD_NUMBER: _ClassVar[int]
     TRACE_FIELD_NUMBER: _ClassVar[int]
+    TRACE_OFF_FIELD_NUMBER: _ClassVar[int]
     FILTER_FIELD_NUMBER: _ClassVar[int]
     LABELS_FIELD_NUMBER: _ClassVar[int]
     IMAGE_SIZE_FIELD_NUMBER: _ClassVar[int]
@@ -373,13 +436,14 @@ class GetEpisodeResponse(_message.Message):
     h_hat: _containers.RepeatedScalarFieldContainer[float]
     counters: EpisodeCounters
     trace: _containers.RepeatedCompositeFieldContainer[TraceRow]
+    trace_off: bool
     filter: FilterSettings
     labels: _containers.ScalarMap[str, str]
     image_size: ImageSize
     age_seconds: float
     idle_seconds: float
     last_evidence: _containers.RepeatedCompositeFieldContainer[SubgoalEvidence]
-    def __init__(self, episode_id: _Optional[str] = ..., task: _Optional[str] = ..., plan: _Optional[_Union[Plan, _Mapping]] = ..., h_hat: _Optional[_Iterable[float]] = ..., counters: _Optional[_Union[EpisodeCounters, _Mapping]] = ..., trace: _Optional[_Iterable[_Union[TraceRow, _Mapping]]] = ..., filter: _Optional[_Union[FilterSettings, _Mapping]] = ..., labels: _Optional[_Mapping[str, str]] = ..., image_size: _Optional[_Union[ImageSize, _Mapping]] = ..., age_seconds: _Optional[float] = ..., idle_seconds: _Optional[float] = ..., last_evidence: _Optional[_Iterable[_Union[SubgoalEvidence, _Mapping]]] = ...) -> None: ...
+    def __init__(self, episode_id: _Optional[str] = ..., task: _Optional[str] = ..., plan: _Optional[_Union[Plan, _Mapping]] = ..., h_hat: _Optional[_Iterable[float]] = ..., counters: _Optional[_Union[EpisodeCounters, _Mapping]] = ..., trace: _Optional[_Iterable[_Union[TraceRow, _Mapping]]] = ..., trace_off: _Optional[bool] = ..., filter: _Optional[_Union[FilterSettings, _Mapping]] = ..., labels: _Optional[_Mapping[str, str]] = ..., image_size: _Optional[_Union[ImageSize, _Mapping]] = ..., age_seconds: _Optional[float] = ..., idle_seconds: _Optional[float] = ..., last_evidence: _Optional[_Iterable[_Union[SubgoalEvidence, _Mapping]]] = ...) -> None: ...
 
 class SubgoalEvidence(_message.Message):
     __slots__ = ("observed", "d0", "d1")

@@ -51,6 +51,16 @@ class RewardServiceStub:
                 request_serializer=t2reward_dot_v1_dot_reward__pb2.PushFramesRequest.SerializeToString,
                 response_deserializer=t2reward_dot_v1_dot_reward__pb2.PushFramesResponse.FromString,
                 _registered_method=True)
+        self.StepBatch = channel.stream_stream(
+                '/t2reward.v1.RewardService/StepBatch',
+                request_serializer=t2reward_dot_v1_dot_reward__pb2.StepBatchRequest.SerializeToString,
+                response_deserializer=t2reward_dot_v1_dot_reward__pb2.StepBatchResponse.FromString,
+                _registered_method=True)
+        self.OpenEpisodes = channel.unary_unary(
+                '/t2reward.v1.RewardService/OpenEpisodes',
+                request_serializer=t2reward_dot_v1_dot_reward__pb2.OpenEpisodesRequest.SerializeToString,
+                response_deserializer=t2reward_dot_v1_dot_reward__pb2.OpenEpisodesResponse.FromString,
+                _registered_method=True)
         self.Recheck = channel.unary_unary(
                 '/t2reward.v1.RewardService/Recheck',
                 request_serializer=t2reward_dot_v1_dot_reward__pb2.RecheckRequest.SerializeToString,
@@ -103,6 +113,30 @@ class RewardServiceServicer:
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def StepBatch(self, request_iterator, context):
+        """Vectorised actors: one bidirectional stream per actor process, each message
+        carrying one frame for each of many episodes (e.g. every sub-env of a VecEnv), and
+        each reply answering its request's entries in the same order. Entries succeed or
+        fail on their own: an unknown episode, a bad frame or a frame its episode refuses
+        fails that entry with its code, message and kind, leaves that episode as it was,
+        and neither ends the stream nor touches the other entries. Entries naming the
+        same episode are applied in order. Episodes may also be streamed by StreamFrames
+        or pushed by PushFrames; a frame index must still increase per episode.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def OpenEpisodes(self, request, context):
+        """Opens several episodes in one call (e.g. every sub-env of a vector at reset). Each
+        entry is an OpenEpisodeRequest and gets its own result, in order; the setups run
+        concurrently, each under the call's deadline, and one failing setup fails only its
+        own entry.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
     def Recheck(self, request, context):
         """Set-of-Mark re-check: draws the tracked boxes, numbered, on a new image and asks
         the VLM whether task objects were missed. If the object list changes, subgoals
@@ -143,6 +177,16 @@ def add_RewardServiceServicer_to_server(servicer, server):
                     servicer.PushFrames,
                     request_deserializer=t2reward_dot_v1_dot_reward__pb2.PushFramesRequest.FromString,
                     response_serializer=t2reward_dot_v1_dot_reward__pb2.PushFramesResponse.SerializeToString,
+            ),
+            'StepBatch': grpc.stream_stream_rpc_method_handler(
+                    servicer.StepBatch,
+                    request_deserializer=t2reward_dot_v1_dot_reward__pb2.StepBatchRequest.FromString,
+                    response_serializer=t2reward_dot_v1_dot_reward__pb2.StepBatchResponse.SerializeToString,
+            ),
+            'OpenEpisodes': grpc.unary_unary_rpc_method_handler(
+                    servicer.OpenEpisodes,
+                    request_deserializer=t2reward_dot_v1_dot_reward__pb2.OpenEpisodesRequest.FromString,
+                    response_serializer=t2reward_dot_v1_dot_reward__pb2.OpenEpisodesResponse.SerializeToString,
             ),
             'Recheck': grpc.unary_unary_rpc_method_handler(
                     servicer.Recheck,
@@ -243,6 +287,60 @@ class RewardService:
             '/t2reward.v1.RewardService/PushFrames',
             t2reward_dot_v1_dot_reward__pb2.PushFramesRequest.SerializeToString,
             t2reward_dot_v1_dot_reward__pb2.PushFramesResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def StepBatch(request_iterator,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.stream_stream(
+            request_iterator,
+            target,
+            '/t2reward.v1.RewardService/StepBatch',
+            t2reward_dot_v1_dot_reward__pb2.StepBatchRequest.SerializeToString,
+            t2reward_dot_v1_dot_reward__pb2.StepBatchResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def OpenEpisodes(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/t2reward.v1.RewardService/OpenEpisodes',
+            t2reward_dot_v1_dot_reward__pb2.OpenEpisodesRequest.SerializeToString,
+            t2reward_dot_v1_dot_reward__pb2.OpenEpisodesResponse.FromString,
             options,
             channel_credentials,
             insecure,

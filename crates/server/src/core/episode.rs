@@ -411,7 +411,7 @@ impl Episode {
     fn observe(&mut self, detections: &[CheckedDetection<'_>]) {
         self.resolved.clear();
         self.resolved.extend(detections.iter().map(|d| Resolved {
-            slot: self.label_table.slot(d.label),
+            slot: d.object.slot(&self.label_table),
             rect: d.rect,
             score: d.score,
         }));

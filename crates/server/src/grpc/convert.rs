@@ -15,8 +15,9 @@ use crate::core::error::ServiceError;
 use crate::core::frame::Decision;
 use crate::core::trace::TraceRow;
 
-/// Rows of h_hat kept for GetEpisode when the client does not say.
-pub const DEFAULT_TRACE_LENGTH: u32 = 1000;
+/// Rows of h_hat kept for GetEpisode when the client does not say: none, so an
+/// episode's memory does not grow with its frames unless the client asks for a trace.
+pub const DEFAULT_TRACE_LENGTH: u32 = 0;
 /// The most trace rows a client may ask for: with the most subgoals, GetEpisode's reply
 /// stays under gRPC's default 4 MiB message limit.
 pub const MAX_TRACE_LENGTH: u32 = 10_000;
@@ -313,6 +314,7 @@ pub fn describe(episode: &Episode, include_trace: bool) -> pb::GetEpisodeRespons
         filter: Some(episode_filter_settings(episode)),
         labels: episode.labels().clone(),
         image_size: Some(image_size(episode.image())),
+        trace_off: episode.trace_length() == 0,
         age_seconds: 0.0,
         idle_seconds: 0.0,
         last_evidence: episode

@@ -29,6 +29,8 @@ const METHODS: &[&str] = &[
     "OpenEpisode",
     "StreamFrames",
     "PushFrames",
+    "StepBatch",
+    "OpenEpisodes",
     "Recheck",
     "GetEpisode",
     "CloseEpisode",

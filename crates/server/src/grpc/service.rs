@@ -24,7 +24,7 @@ use crate::core::frame::CheckedFrame;
 use crate::core::registry::{EpisodeEntry, EpisodeId, EpisodeRegistry};
 use crate::grpc::auth::Owner;
 use crate::grpc::frame_pool::FramePool;
-use crate::grpc::{convert, deadline, setup, status, validate};
+use crate::grpc::{batch, convert, deadline, setup, status, validate};
 use crate::limits::RequestLimits;
 use crate::metrics;
 
@@ -93,7 +93,7 @@ impl AppState {
     }
 
     /// Frames are refused once streams have been told to stop.
-    fn ensure_running(&self) -> Result<(), ServiceError> {
+    pub(crate) fn ensure_running(&self) -> Result<(), ServiceError> {
         if self.stopping.is_cancelled() {
             Err(ServiceError::Draining)
         } else {
@@ -101,7 +101,11 @@ impl AppState {
         }
     }
 
-    fn episode(&self, id: &str, owner: u64) -> Result<Arc<EpisodeEntry<Episode>>, ServiceError> {
+    pub(crate) fn episode(
+        &self,
+        id: &str,
+        owner: u64,
+    ) -> Result<Arc<EpisodeEntry<Episode>>, ServiceError> {
         self.registry.get(EpisodeId::parse(id)?, owner)
     }
 
@@ -185,6 +189,43 @@ impl RewardApi {
         Ok(reply)
     }
 
+    /// Opens every entry's episode, the setups running concurrently; each entry gets
+    /// its own result.
+    async fn open_many(
+        &self,
+        owner: u64,
+        deadline: tokio::time::Instant,
+        request: pb::OpenEpisodesRequest,
+    ) -> Result<pb::OpenEpisodesResponse, ServiceError> {
+        validate::count(
+            crate::core::error::FieldPath::new("episodes"),
+            request.episodes.len(),
+            self.state.config.limits.max_open_per_request,
+        )?;
+        self.state.ensure_accepting()?;
+        let opened = futures::future::join_all(
+            request
+                .episodes
+                .into_iter()
+                .map(|entry| self.open(owner, deadline, entry)),
+        )
+        .await;
+        let results = opened
+            .into_iter()
+            .map(|result| match result {
+                Ok(episode) => pb::OpenResult {
+                    episode: Some(episode),
+                    error: None,
+                },
+                Err(error) => pb::OpenResult {
+                    episode: None,
+                    error: Some(entry_error(&error)),
+                },
+            })
+            .collect();
+        Ok(pb::OpenEpisodesResponse { results })
+    }
+
     async fn recheck(
         &self,
         owner: u64,
@@ -199,14 +240,18 @@ impl RewardApi {
         // Snapshot under the lock, ask the VLM without it, apply under it again.
         let (check, generation) = {
             let episode = entry.lock();
+            let objects = &episode.plan().objects;
             let boxes = validate::detections(
                 &request.detections,
                 &crate::core::error::FieldPath::new("detections"),
                 episode.image(),
                 limits.max_label_bytes,
+                validate::Naming::LabelsOrIndex {
+                    objects: objects.len(),
+                },
             )?
             .iter()
-            .map(crate::core::frame::CheckedDetection::to_owned_detection)
+            .filter_map(|d| d.to_owned_detection(objects))
             .collect();
             (
                 episode.recheck_request(image, boxes),
@@ -346,6 +391,15 @@ fn push_batch(
     })
 }
 
+/// One entry's failure, as the whole call would have ended with it.
+pub fn entry_error(error: &ServiceError) -> pb::EntryError {
+    pb::EntryError {
+        code: status::code(error) as i32,
+        message: error.to_string(),
+        kind: status::kind(error).to_owned(),
+    }
+}
+
 /// Checks one frame against the episode's image and `limits`, applies it and renders
 /// its decision, counting it in the metrics.
 pub fn apply_frame(
@@ -354,7 +408,8 @@ pub fn apply_frame(
     limits: &RequestLimits,
 ) -> Result<Option<pb::RewardUpdate>, ServiceError> {
     let started = Instant::now();
-    let detections = validate::frame_detections(frame, episode.image(), limits)?;
+    let objects = episode.plan().objects.len();
+    let detections = validate::frame_detections(frame, episode.image(), objects, limits)?;
     let checked = CheckedFrame {
         index: frame.index,
         decision: frame.decision,
@@ -366,10 +421,28 @@ pub fn apply_frame(
 }
 
 type UpdateStream = Pin<Box<dyn Stream<Item = Result<pb::RewardUpdate, Status>> + Send + 'static>>;
+type BatchStream =
+    Pin<Box<dyn Stream<Item = Result<pb::StepBatchResponse, Status>> + Send + 'static>>;
+
+/// A reply stream fed by a task: the replies from `rx`, then the final status from
+/// `end` if the task sent one. The status has its own slot, so that ending a stream
+/// whose client reads nothing never waits for room among its replies.
+fn reply_stream<T: Send + 'static>(
+    rx: mpsc::Receiver<T>,
+    end: oneshot::Receiver<Status>,
+) -> Pin<Box<dyn Stream<Item = Result<T, Status>> + Send + 'static>> {
+    let replies = futures::StreamExt::map(ReceiverStream::new(rx), Ok);
+    let end = futures::StreamExt::filter_map(futures::stream::once(end), |end| {
+        std::future::ready(end.ok().map(Err))
+    });
+    Box::pin(futures::StreamExt::chain(replies, end))
+}
 
 /// Replies a stream keeps buffered before it stops reading frames (back-pressure on a
 /// client that does not read its rewards).
 const STREAM_BUFFER: usize = 64;
+/// The same for StepBatch, whose replies are whole batches.
+const BATCH_BUFFER: usize = 4;
 
 #[tonic::async_trait]
 impl pb::reward_service_server::RewardService for RewardApi {
@@ -395,8 +468,6 @@ impl pb::reward_service_server::RewardService for RewardApi {
         let owner = Owner::of(&request);
         let mut inbound = request.into_inner();
         let (tx, rx) = mpsc::channel(STREAM_BUFFER);
-        // The stream's final status has its own slot, so that ending a stream whose
-        // client reads nothing never waits for room among its rewards.
         let (end_tx, end_rx) = oneshot::channel::<Status>();
         let state = Arc::clone(&self.state);
         tokio::spawn(async move {
@@ -405,13 +476,40 @@ impl pb::reward_service_server::RewardService for RewardApi {
                 let _ = end_tx.send(error.into());
             }
         });
-        let updates = futures::StreamExt::map(ReceiverStream::new(rx), Ok);
-        let end = futures::StreamExt::filter_map(futures::stream::once(end_rx), |end| {
-            std::future::ready(end.ok().map(Err))
+        Ok(Response::new(reply_stream(rx, end_rx)))
+    }
+
+    type StepBatchStream = BatchStream;
+
+    async fn step_batch(
+        &self,
+        request: Request<Streaming<pb::StepBatchRequest>>,
+    ) -> Result<Response<Self::StepBatchStream>, Status> {
+        if let Err(error) = self.state.ensure_running() {
+            return finish("StepBatch", Err(error));
+        }
+        let owner = Owner::of(&request);
+        let mut inbound = request.into_inner();
+        let (tx, rx) = mpsc::channel(BATCH_BUFFER);
+        let (end_tx, end_rx) = oneshot::channel::<Status>();
+        let state = Arc::clone(&self.state);
+        tokio::spawn(async move {
+            if let Err(error) = batch::run(&state, owner, &mut inbound, &tx).await {
+                tracing::debug!(method = "StepBatch", %error, "call failed");
+                let _ = end_tx.send(error.into());
+            }
         });
-        Ok(Response::new(Box::pin(futures::StreamExt::chain(
-            updates, end,
-        ))))
+        Ok(Response::new(reply_stream(rx, end_rx)))
+    }
+
+    async fn open_episodes(
+        &self,
+        request: Request<pb::OpenEpisodesRequest>,
+    ) -> Result<Response<pb::OpenEpisodesResponse>, Status> {
+        let owner = Owner::of(&request);
+        let deadline = deadline::deadline(&request, self.state.config.episodes.setup_timeout);
+        let result = self.open_many(owner, deadline, request.into_inner()).await;
+        finish("OpenEpisodes", result)
     }
 
     async fn push_frames(
@@ -419,7 +517,12 @@ impl pb::reward_service_server::RewardService for RewardApi {
         request: Request<pb::PushFramesRequest>,
     ) -> Result<Response<pb::PushFramesResponse>, Status> {
         let owner = Owner::of(&request);
+        let received = Instant::now();
+        let frames = request.get_ref().frames.len();
         let result = self.push(owner, request.into_inner()).await;
+        if result.is_ok() {
+            metrics::frame_latency(metrics::FramePath::Push, frames, received.elapsed());
+        }
         finish("PushFrames", result)
     }
 
@@ -482,6 +585,7 @@ async fn run_stream(
             gone = ended(entry.as_deref()) => return Err(state.registry.gone(gone, owner)),
             message = inbound.next() => message,
         };
+        let received = Instant::now();
         let request = match message {
             None => return Ok(()),
             Some(Ok(request)) => request,
@@ -544,6 +648,8 @@ async fn run_stream(
                 sent = tx.send(update) => if sent.is_err() {
                     // The client stopped listening; its episode stays open for it.
                     return Ok(());
+                } else {
+                    metrics::frame_latency(metrics::FramePath::Stream, 1, received.elapsed());
                 },
                 () = state.stopping.cancelled() => return Err(ServiceError::Draining),
                 gone = ended(entry.as_deref()) => return Err(state.registry.gone(gone, owner)),

@@ -12,7 +12,7 @@ use t2reward_vlm::query::PromptImage;
 
 use crate::config::FilterDefaults;
 use crate::core::error::{FieldError, FieldPath, ServiceError, filter_setting_error};
-use crate::core::frame::CheckedDetection;
+use crate::core::frame::{CheckedDetection, ObjectRef};
 use crate::grpc::convert;
 use crate::limits::RequestLimits;
 
@@ -86,19 +86,26 @@ pub fn rect(b: Option<&pb::BoundingBox>, image: ImageSize) -> Result<Rect, Field
     Rect::new(x1, y1, x2, y2).map_err(|e| FieldError::new(here(), e.to_string()))
 }
 
-/// A detection checked field by field: a non-empty label of bounded length, a score in
-/// [0, 1] (0, "none given", counts as 1) and a box as [`rect`] wants it. The error's
-/// path is relative to the detection.
+/// How detections may name their object: by label only (OpenEpisode's initial
+/// detections, which come before any plan), or also by index among an open episode's
+/// `objects`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Naming {
+    LabelsOnly,
+    LabelsOrIndex { objects: usize },
+}
+
+/// A detection checked field by field: its object named by a non-empty label of
+/// bounded length or (where `naming` allows) an index within the objects, not both; a
+/// score in [0, 1] (0, "none given", counts as 1) and a box as [`rect`] wants it. The
+/// error's path is relative to the detection.
 pub fn detection<'a>(
     d: &'a pb::Detection,
     image: ImageSize,
     max_label_bytes: usize,
+    naming: Naming,
 ) -> Result<CheckedDetection<'a>, FieldError> {
-    let label = || FieldPath::here().field("label");
-    if d.label.trim().is_empty() {
-        return Err(FieldError::new(label(), "must not be empty"));
-    }
-    bytes(label(), &d.label, max_label_bytes)?;
+    let object = object(d, max_label_bytes, naming)?;
     if !(d.score.is_finite() && (0.0..=1.0).contains(&d.score)) {
         return Err(FieldError::new(
             FieldPath::here().field("score"),
@@ -109,10 +116,52 @@ pub fn detection<'a>(
         rect(d.r#box.as_ref(), image).map_err(|e| e.within(FieldPath::here().field("box")))?;
     let score = if d.score == 0.0 { 1.0 } else { d.score };
     Ok(CheckedDetection {
-        label: &d.label,
+        object,
         rect,
         score,
     })
+}
+
+/// The object a detection names, by `label` or `label_index`.
+fn object(
+    d: &pb::Detection,
+    max_label_bytes: usize,
+    naming: Naming,
+) -> Result<ObjectRef<'_>, FieldError> {
+    let label = || FieldPath::here().field("label");
+    let index = || FieldPath::here().field("label_index");
+    match (d.label_index, naming) {
+        (None, _) => {
+            if d.label.trim().is_empty() {
+                return Err(FieldError::new(
+                    label(),
+                    "must not be empty (name the object, or give label_index)",
+                ));
+            }
+            bytes(label(), &d.label, max_label_bytes)?;
+            Ok(ObjectRef::Label(&d.label))
+        }
+        (Some(_), Naming::LabelsOnly) => Err(FieldError::new(
+            index(),
+            "is accepted only in the frames of an open episode; name the object by label here",
+        )),
+        (Some(_), Naming::LabelsOrIndex { .. }) if !d.label.is_empty() => Err(FieldError::new(
+            index(),
+            "is set together with label; give one of them",
+        )),
+        (Some(i), Naming::LabelsOrIndex { objects }) => {
+            if (i as usize) < objects {
+                Ok(ObjectRef::Index(i))
+            } else {
+                Err(FieldError::new(
+                    index(),
+                    format!(
+                        "is {i}, but the episode's plan has {objects} objects (indices 0..{objects})"
+                    ),
+                ))
+            }
+        }
+    }
 }
 
 /// Every detection of the list at `path`, checked in order; the first bad one fails.
@@ -121,20 +170,24 @@ pub fn detections<'a>(
     path: &FieldPath,
     image: ImageSize,
     max_label_bytes: usize,
+    naming: Naming,
 ) -> Result<Vec<CheckedDetection<'a>>, FieldError> {
     list.iter()
         .enumerate()
         .map(|(i, d)| {
-            detection(d, image, max_label_bytes).map_err(|e| e.within(path.clone().index(i)))
+            detection(d, image, max_label_bytes, naming)
+                .map_err(|e| e.within(path.clone().index(i)))
         })
         .collect()
 }
 
-/// A frame's detections for an episode on an `image`-sized picture: at most
-/// `max_detections_per_frame` of them, each checked. The error names the frame.
+/// A frame's detections for an episode of `objects` objects on an `image`-sized
+/// picture: at most `max_detections_per_frame` of them, each checked. The error names
+/// the frame.
 pub fn frame_detections<'a>(
     frame: &'a pb::Frame,
     image: ImageSize,
+    objects: usize,
     limits: &RequestLimits,
 ) -> Result<Vec<CheckedDetection<'a>>, ServiceError> {
     let path = FieldPath::new("detections");
@@ -151,8 +204,14 @@ pub fn frame_detections<'a>(
             ),
         ));
     }
-    detections(&frame.detections, &path, image, limits.max_label_bytes)
-        .map_err(|e| ServiceError::invalid_frame(frame.index, e))
+    detections(
+        &frame.detections,
+        &path,
+        image,
+        limits.max_label_bytes,
+        Naming::LabelsOrIndex { objects },
+    )
+    .map_err(|e| ServiceError::invalid_frame(frame.index, e))
 }
 
 /// An encoded image (OpenEpisode's first frame, Recheck's current one), decoded far
@@ -267,9 +326,10 @@ pub fn open_episode(
         &list,
         image_size,
         limits.max_label_bytes,
+        Naming::LabelsOnly,
     )?
     .iter()
-    .map(CheckedDetection::to_owned_detection)
+    .filter_map(|d| d.to_owned_detection(&[]))
     .collect();
     Ok(OpenEpisode {
         task,
@@ -417,11 +477,16 @@ mod tests {
     #[test]
     fn detection_errors_name_the_sub_field() {
         let image = ImageSize::new(640, 480);
-        let bad = |d: pb::Detection| detection(&d, image, 8).map(|_| ()).unwrap_err();
+        let bad = |d: pb::Detection| {
+            detection(&d, image, 8, Naming::LabelsOnly)
+                .map(|_| ())
+                .unwrap_err()
+        };
         let d = |label: &str, score: f32, b| pb::Detection {
             label: label.into(),
             r#box: b,
             score,
+            label_index: None,
         };
         assert_eq!(
             bad(d(" ", 1.0, bbox(0.0, 0.0, 1.0, 1.0))).path.as_str(),
@@ -440,9 +505,45 @@ mod tests {
         assert_eq!(nan.path.as_str(), "box.y1");
         assert_eq!(nan.message, "must be finite, got NaN");
         let unscored = d("cube", 0.0, bbox(1.0, 2.0, 3.0, 4.0));
-        let checked = detection(&unscored, image, 8).unwrap();
-        assert_eq!(checked.label, "cube");
+        let checked = detection(&unscored, image, 8, Naming::LabelsOnly).unwrap();
+        assert_eq!(checked.object, ObjectRef::Label("cube"));
         assert!((checked.score - 1.0).abs() < f32::EPSILON, "0 counts as 1");
+    }
+
+    #[test]
+    fn objects_by_index_are_checked_against_the_episodes_objects() {
+        let image = ImageSize::new(640, 480);
+        let two = Naming::LabelsOrIndex { objects: 2 };
+        let by_index = |label: &str, index| pb::Detection {
+            label: label.into(),
+            r#box: bbox(1.0, 2.0, 3.0, 4.0),
+            score: 1.0,
+            label_index: Some(index),
+        };
+        let second = by_index("", 1);
+        let checked = detection(&second, image, 8, two).unwrap();
+        assert_eq!(checked.object, ObjectRef::Index(1));
+        let beyond = detection(&by_index("", 2), image, 8, two).unwrap_err();
+        assert_eq!(beyond.path.as_str(), "label_index");
+        assert_eq!(
+            beyond.message,
+            "is 2, but the episode's plan has 2 objects (indices 0..2)"
+        );
+        let both = detection(&by_index("cube", 0), image, 8, two).unwrap_err();
+        assert_eq!(both.message, "is set together with label; give one of them");
+        let before_plan = detection(&by_index("", 0), image, 8, Naming::LabelsOnly).unwrap_err();
+        assert_eq!(before_plan.path.as_str(), "label_index");
+        let neither = pb::Detection {
+            label_index: None,
+            ..by_index("", 0)
+        };
+        assert_eq!(
+            detection(&neither, image, 8, two)
+                .unwrap_err()
+                .path
+                .as_str(),
+            "label"
+        );
     }
 
     #[test]

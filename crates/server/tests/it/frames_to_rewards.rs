@@ -10,7 +10,10 @@ use t2reward_proto::v1 as pb;
 async fn a_cube_moving_into_the_bowl_earns_its_reward() {
     let server = common::start().await;
     let mut client = common::client(&server).await;
-    let opened = common::open(&mut client, common::inside_episode(11)).await;
+    let mut request = common::inside_episode(11);
+    // The trace is off by default; this test reads it.
+    request.filter.as_mut().unwrap().trace_length = Some(100);
+    let opened = common::open(&mut client, request).await;
     assert_eq!(opened.episode_id.len(), 32);
     let plan = opened.plan.unwrap();
     assert_eq!(plan.subgoals.len(), 1);

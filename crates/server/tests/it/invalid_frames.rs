@@ -62,6 +62,7 @@ async fn every_bad_frame_is_rejected_with_its_field() {
                     label: "red cube".into(),
                     r#box: None,
                     score: 1.0,
+                    label_index: None,
                 },
             ),
             "frame 11: detections[0].box: missing",

@@ -19,6 +19,7 @@ mod reflection_lists_services;
 mod registry_limit;
 mod sigterm_drain;
 mod soak;
+mod step_batch;
 mod tls_serving;
 mod unknown_episode_not_found;
 mod vlm_breaker;

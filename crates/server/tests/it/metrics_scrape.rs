@@ -28,13 +28,49 @@ async fn metrics_count_episodes_frames_and_calls() {
     let _ = client
         .get_episode(common::get_request(&"0".repeat(32)))
         .await;
+    // One StepBatch message of three frames, one of them a decision.
+    let batch = pb::StepBatchRequest {
+        frames: (10..13)
+            .map(|i| pb::EpisodeFrame {
+                episode_id: id.clone(),
+                frame: Some(pb::Frame {
+                    decision: i == 12,
+                    ..common::moving_frame(i)
+                }),
+            })
+            .collect(),
+    };
+    let mut replies = client
+        .step_batch(tokio_stream::iter([batch]))
+        .await
+        .unwrap()
+        .into_inner();
+    let reply = replies.message().await.unwrap().unwrap();
+    assert_eq!(reply.results.len(), 3);
+    assert!(replies.message().await.unwrap().is_none(), "the stream ends OK");
 
     let page = common::scrape(&server).await;
     assert_eq!(value_of(&page, "t2reward_episodes_opened_total"), 1.0);
     assert_eq!(value_of(&page, "t2reward_episodes_active"), 1.0);
     assert_eq!(value_of(&page, "t2reward_episodes_limit"), 10_000.0);
-    assert_eq!(value_of(&page, "t2reward_frames_total"), 10.0);
-    assert_eq!(value_of(&page, "t2reward_decisions_total"), 2.0);
+    assert_eq!(value_of(&page, "t2reward_frames_total"), 13.0);
+    assert_eq!(value_of(&page, "t2reward_decisions_total"), 3.0);
+    // Received to answered, per frame, by the path it came on.
+    assert_eq!(
+        value_of(&page, r#"t2reward_frame_seconds_count{path="push"}"#),
+        10.0
+    );
+    assert_eq!(
+        value_of(&page, r#"t2reward_frame_seconds_count{path="batch"}"#),
+        3.0
+    );
+    assert_eq!(
+        value_of(
+            &page,
+            r#"t2reward_rpc_duration_seconds_count{method="StepBatch",code="OK"}"#
+        ),
+        1.0
+    );
     assert_eq!(
         value_of(
             &page,

@@ -77,6 +77,8 @@ async fn reflection_v1_lists_services_and_files() {
             "OpenEpisode",
             "StreamFrames",
             "PushFrames",
+            "StepBatch",
+            "OpenEpisodes",
             "Recheck",
             "GetEpisode",
             "CloseEpisode"

@@ -111,6 +111,7 @@ pub fn detection(label: &str, b: pb::BoundingBox) -> pb::Detection {
         label: label.into(),
         r#box: Some(b),
         score: 0.9,
+        label_index: None,
     }
 }
 
