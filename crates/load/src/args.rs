@@ -45,6 +45,15 @@ pub struct LoadArgs {
     /// reward before sending past the next decision frame, as an RL actor does.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=64))]
     pub window: u32,
+    /// Step the episodes B at a time as vectorised actors do: one StepBatch stream per
+    /// B episodes, each message one frame for each of them, in lock-step (0: one
+    /// StreamFrames stream per episode).
+    #[arg(long, default_value_t = 0)]
+    pub batch: usize,
+    /// The server's metrics endpoint (host:port): its `t2reward_frame_seconds`
+    /// histogram is read before and after streaming and reported.
+    #[arg(long)]
+    pub metrics_addr: Option<String>,
     /// Every n-th frame is a decision (gets a reward back); the last frame always is.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
     pub decision_every: u64,

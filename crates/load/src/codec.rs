@@ -1,6 +1,8 @@
-//! The gRPC codec of the frame stream: requests go out as the bytes
+//! The gRPC codec of the frame and batch streams: requests go out as the bytes
 //! [`FrameEncoder`](crate::frame_encoder::FrameEncoder) made, replies are decoded as
-//! `RewardUpdate`s.
+//! `RewardUpdate`s or `StepBatchResponse`s.
+
+use std::marker::PhantomData;
 
 use bytes::{BufMut, Bytes};
 use prost::Message;
@@ -8,30 +10,35 @@ use t2reward_proto::v1 as pb;
 use tonic::Status;
 use tonic::codec::{Codec, DecodeBuf, Decoder, EncodeBuf, Encoder};
 
-/// `Bytes` out, `RewardUpdate` in.
+/// `Bytes` out, `D` in: requests go out as already encoded, replies are decoded.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct EncodedFrameCodec;
+pub struct EncodedCodec<D>(PhantomData<D>);
+
+/// The frame stream's codec: `RewardUpdate`s back.
+pub type EncodedFrameCodec = EncodedCodec<pb::RewardUpdate>;
+/// The batch stream's codec: `StepBatchResponse`s back.
+pub type EncodedBatchCodec = EncodedCodec<pb::StepBatchResponse>;
 
 /// Writes an already encoded message as it is.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct EncodedEncoder;
 
-/// Decodes one `RewardUpdate` per message.
+/// Decodes one `D` per message.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct RewardUpdateDecoder;
+pub struct ReplyDecoder<D>(PhantomData<D>);
 
-impl Codec for EncodedFrameCodec {
+impl<D: Message + Default + Send + 'static> Codec for EncodedCodec<D> {
     type Encode = Bytes;
-    type Decode = pb::RewardUpdate;
+    type Decode = D;
     type Encoder = EncodedEncoder;
-    type Decoder = RewardUpdateDecoder;
+    type Decoder = ReplyDecoder<D>;
 
     fn encoder(&mut self) -> Self::Encoder {
         EncodedEncoder
     }
 
     fn decoder(&mut self) -> Self::Decoder {
-        RewardUpdateDecoder
+        ReplyDecoder(PhantomData)
     }
 }
 
@@ -45,13 +52,13 @@ impl Encoder for EncodedEncoder {
     }
 }
 
-impl Decoder for RewardUpdateDecoder {
-    type Item = pb::RewardUpdate;
+impl<D: Message + Default> Decoder for ReplyDecoder<D> {
+    type Item = D;
     type Error = Status;
 
-    fn decode(&mut self, src: &mut DecodeBuf<'_>) -> Result<Option<pb::RewardUpdate>, Status> {
-        pb::RewardUpdate::decode(src)
+    fn decode(&mut self, src: &mut DecodeBuf<'_>) -> Result<Option<D>, Status> {
+        D::decode(src)
             .map(Some)
-            .map_err(|e| Status::internal(format!("undecodable RewardUpdate: {e}")))
+            .map_err(|e| Status::internal(format!("undecodable reply: {e}")))
     }
 }

@@ -115,7 +115,7 @@ impl EpisodeStream {
             .streaming(
                 Request::new(ReceiverStream::new(rx)),
                 PathAndQuery::from_static(STREAM_FRAMES),
-                EncodedFrameCodec,
+                EncodedFrameCodec::default(),
             )
             .await
             .map_err(status_error)?;

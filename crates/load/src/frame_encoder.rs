@@ -1,11 +1,12 @@
-//! `StreamFramesRequest` messages written straight into bytes.
+//! `StreamFramesRequest` and `StepBatchRequest` messages written straight into bytes.
 //!
 //! Building a `pb::Frame` per message would clone every detection's label and box and
 //! then encode them again, thousands of times a second for the same few boxes; that
 //! client work competes for the cores with the server being measured. So each cycle
 //! step's detections are encoded once, and a message is assembled from the frame index,
 //! that block and the decision flag: the same bytes prost writes for the typed message
-//! (the tests check this).
+//! (the tests check this). A StepBatch entry (`EpisodeFrame`) has the field numbers of
+//! a `StreamFramesRequest`, so a batch is those messages, each wrapped as an entry.
 
 use bytes::{BufMut, Bytes, BytesMut};
 use prost::Message;
@@ -19,6 +20,7 @@ const REQUEST_EPISODE_ID: u32 = 1;
 const REQUEST_FRAME: u32 = 2;
 const FRAME_INDEX: u32 = 1;
 const FRAME_DECISION: u32 = 3;
+const BATCH_FRAMES: u32 = 1;
 
 /// Encodes the frames of one scene; shared by every episode.
 #[derive(Debug, Clone)]
@@ -30,15 +32,35 @@ pub struct FrameEncoder {
 
 impl FrameEncoder {
     pub fn new(scene: &TabletopScene) -> Self {
-        let detections = scene
-            .steps()
-            .iter()
+        Self::encode(scene.steps().iter().cloned())
+    }
+
+    /// The same frames with every detection naming its object by `label_index`, its
+    /// position in the plan's objects, as batched clients do.
+    pub fn with_label_indices(scene: &TabletopScene) -> Self {
+        let objects = scene.objects();
+        Self::encode(scene.steps().iter().map(|step| {
+            step.iter()
+                .map(|d| pb::Detection {
+                    label_index: objects
+                        .iter()
+                        .position(|o| *o == d.label)
+                        .and_then(|i| u32::try_from(i).ok()),
+                    label: String::new(),
+                    ..d.clone()
+                })
+                .collect()
+        }))
+    }
+
+    fn encode(steps: impl Iterator<Item = Vec<pb::Detection>>) -> Self {
+        let detections = steps
             .map(|step| {
                 // A Frame with only detections: index 0 and decision false are
                 // proto3 defaults and are not written.
                 let frame = pb::Frame {
                     index: 0,
-                    detections: step.clone(),
+                    detections: step,
                     decision: false,
                 };
                 Bytes::from(frame.encode_to_vec())
@@ -80,6 +102,20 @@ impl FrameEncoder {
         if decision {
             encode_key(FRAME_DECISION, WireType::Varint, &mut out);
             encode_varint(1, &mut out);
+        }
+        out.freeze()
+    }
+}
+
+impl FrameEncoder {
+    /// A StepBatchRequest of one entry per `(episode, index, decision)`.
+    pub fn batch<'a>(&self, entries: impl Iterator<Item = (&'a str, u64, bool)>) -> Bytes {
+        let mut out = BytesMut::new();
+        for (episode, index, decision) in entries {
+            let entry = self.message(index, decision, Some(episode));
+            encode_key(BATCH_FRAMES, WireType::LengthDelimited, &mut out);
+            encode_varint(entry.len() as u64, &mut out);
+            out.put_slice(&entry);
         }
         out.freeze()
     }
@@ -133,6 +169,41 @@ mod tests {
             let ours = encoder.message(index, decision, first.then_some(id));
             let theirs = typed(&scene, index, decision, if first { id } else { "" });
             assert_eq!(ours.as_ref(), theirs.as_slice(), "index {index}");
+        }
+    }
+
+    #[test]
+    fn a_batch_is_the_typed_step_batch_with_objects_by_index() {
+        let scene = TabletopScene::new(3).unwrap();
+        let encoder = FrameEncoder::with_label_indices(&scene);
+        let ids = ["a".repeat(32), "b".repeat(32)];
+        let bytes =
+            encoder.batch([(ids[0].as_str(), 5, true), (ids[1].as_str(), 6, false)].into_iter());
+        let request = pb::StepBatchRequest::decode(bytes).unwrap();
+        assert_eq!(request.frames.len(), 2);
+        let objects = scene.objects();
+        for (entry, (id, index, decision)) in request
+            .frames
+            .iter()
+            .zip([(&ids[0], 5, true), (&ids[1], 6, false)])
+        {
+            assert_eq!(&entry.episode_id, id);
+            let frame = entry.frame.as_ref().unwrap();
+            assert_eq!((frame.index, frame.decision), (index, decision));
+            let named: Vec<&str> = frame
+                .detections
+                .iter()
+                .map(|d| {
+                    assert!(d.label.is_empty());
+                    objects[d.label_index.unwrap() as usize].as_str()
+                })
+                .collect();
+            let expected: Vec<&str> = scene
+                .detections(index as usize)
+                .iter()
+                .map(|d| d.label.as_str())
+                .collect();
+            assert_eq!(named, expected);
         }
     }
 

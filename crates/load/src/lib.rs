@@ -13,6 +13,12 @@
 //! bytes encoded once per scene step ([`frame_encoder`], [`codec`]), so that the client
 //! takes as little of the machine from the server as it can.
 //!
+//! With `--batch B` the episodes are stepped B at a time by vectorised actors
+//! ([`batch_actor::BatchActor`]), one StepBatch stream each, one message per vector
+//! step with every detection naming its object by index. With `--metrics-addr` the
+//! server's own histogram of frame latency is read before and after the run
+//! ([`server_latency`]).
+//!
 //! Next to the streams, a plain thread measures how late the machine wakes a 1 ms
 //! sleep ([`stall_probe`]): latency percentiles cannot beat the machine's own stalls.
 //! With `--noisy-neighbour`, one episode at the largest allowed per-frame cost is
@@ -25,6 +31,7 @@
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod args;
+pub mod batch_actor;
 pub mod codec;
 pub mod episode_stream;
 pub mod frame_encoder;
@@ -36,6 +43,7 @@ pub mod pacing;
 pub mod process_memory;
 pub mod report;
 pub mod scene;
+pub mod server_latency;
 pub mod stall_probe;
 
 pub use args::{LoadArgs, Rate};

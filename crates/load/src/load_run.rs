@@ -12,6 +12,7 @@ use tokio::time::Instant;
 use tonic::transport::{Channel, Endpoint};
 
 use crate::args::{LoadArgs, Rate};
+use crate::batch_actor::BatchActor;
 use crate::episode_stream::{EpisodeStream, StreamOutcome, StreamShared};
 use crate::frame_encoder::FrameEncoder;
 use crate::latency::LatencyRecorder;
@@ -21,6 +22,7 @@ use crate::pacing::{Pacing, StartGate};
 use crate::process_memory::resident_bytes;
 use crate::report::{LoadReport, MemoryReport, RunSettings, SetupSummary};
 use crate::scene::TabletopScene;
+use crate::server_latency;
 use crate::stall_probe::SleepLatenessProbe;
 
 /// How long the streams may take past --duration before the run gives up on them.
@@ -49,6 +51,16 @@ pub async fn run(args: &LoadArgs) -> anyhow::Result<LoadReport> {
             "a fixed --rate spreads over every episode; leave --concurrency unset"
         );
     }
+    if args.batch > 0 {
+        anyhow::ensure!(
+            args.window == 1,
+            "--batch steps in lock-step, one vector step in flight; leave --window at 1"
+        );
+        anyhow::ensure!(
+            concurrency == args.episodes,
+            "--batch steps every episode at once; leave --concurrency unset"
+        );
+    }
     let scene = TabletopScene::new(args.subgoals)?;
     let channels = connect(addr, args.connections).await?;
     let rss = |pid| resident_bytes(pid).context("reading the server's memory");
@@ -63,7 +75,12 @@ pub async fn run(args: &LoadArgs) -> anyhow::Result<LoadReport> {
     let window = args.window as usize;
     // Streams that all run at once wait for each other once set up, so the set-up of
     // the last does not overlap the measured frames of the first.
-    let all_at_once = (concurrency == args.episodes).then_some(args.episodes);
+    let streams = if args.batch > 0 {
+        args.episodes.div_ceil(args.batch)
+    } else {
+        args.episodes
+    };
+    let all_at_once = (concurrency == args.episodes).then_some(streams);
     let shared = Arc::new(StreamShared {
         encoder: FrameEncoder::new(&scene),
         frames: args.frames_per_episode,
@@ -81,10 +98,30 @@ pub async fn run(args: &LoadArgs) -> anyhow::Result<LoadReport> {
     } else {
         None
     };
+    let path = if args.batch > 0 { "batch" } else { "stream" };
+    let histogram_before = match &args.metrics_addr {
+        Some(addr) => Some(server_latency::buckets(
+            &server_latency::scrape(addr).await?,
+            path,
+        )),
+        None => None,
+    };
     let probe = SleepLatenessProbe::start()?;
     let spawned = Instant::now();
-    let streamed = stream_episodes(args, &ids, &channels, &shared, concurrency).await?;
+    let streamed = if args.batch > 0 {
+        let encoder = Arc::new(FrameEncoder::with_label_indices(&scene));
+        step_batches(args, &ids, &channels, &shared, &encoder).await?
+    } else {
+        stream_episodes(args, &ids, &channels, &shared, concurrency).await?
+    };
     let sleep_lateness = probe.finish()?;
+    let server_latency = match (&args.metrics_addr, histogram_before) {
+        (Some(addr), Some(before)) => {
+            let after = server_latency::buckets(&server_latency::scrape(addr).await?, path);
+            server_latency::between(&before, &after, path)
+        }
+        _ => None,
+    };
     let noisy_neighbour = match noisy {
         Some(noisy) => Some(noisy.finish().await?),
         None => None,
@@ -138,6 +175,7 @@ pub async fn run(args: &LoadArgs) -> anyhow::Result<LoadReport> {
             decision_every: args.decision_every,
             client_threads: args.client_threads,
             trace_length: args.trace_length,
+            batch: args.batch,
         },
         frames_sent,
         frames_applied,
@@ -149,6 +187,7 @@ pub async fn run(args: &LoadArgs) -> anyhow::Result<LoadReport> {
         latency: shared.latency.summary()?,
         first_reward: shared.first_reward.summary()?,
         sleep_lateness,
+        server_latency,
         setup: SetupSummary {
             seconds: setup_seconds,
             episodes_per_second: e / setup_seconds.max(f64::MIN_POSITIVE),
@@ -257,6 +296,14 @@ async fn stream_episodes(
             })
         })
         .collect();
+    collect_streams(args, tasks).await
+}
+
+/// Waits for every stream task within the run's bound, adding up their counts.
+async fn collect_streams(
+    args: &LoadArgs,
+    tasks: Vec<tokio::task::JoinHandle<anyhow::Result<StreamOutcome>>>,
+) -> anyhow::Result<Streamed> {
     let deadline = Instant::now() + CALL_TIMEOUT + args.duration + GRACE;
     let results = tokio::time::timeout_at(deadline, futures::future::join_all(tasks))
         .await
@@ -290,6 +337,38 @@ async fn stream_episodes(
             .push(format!("{failed} streams failed in all"));
     }
     Ok(streamed)
+}
+
+/// Steps the episodes `--batch` at a time, one actor and StepBatch stream per group.
+async fn step_batches(
+    args: &LoadArgs,
+    ids: &[String],
+    channels: &[Channel],
+    shared: &Arc<StreamShared>,
+    encoder: &Arc<FrameEncoder>,
+) -> anyhow::Result<Streamed> {
+    let groups: Vec<&[String]> = ids.chunks(args.batch).collect();
+    let actors = groups.len();
+    let tasks: Vec<_> = groups
+        .into_iter()
+        .enumerate()
+        .map(|(ordinal, group)| {
+            let pacing = match args.rate {
+                Rate::Max => Pacing::Max,
+                // Each actor sends a vector step of `batch` frames at a time.
+                Rate::PerSecond(rate) => Pacing::fixed(rate / args.batch as f64, actors, ordinal),
+            };
+            let actor = BatchActor {
+                channel: channel_of(channels, ordinal),
+                episodes: group.to_vec(),
+                ordinal,
+                pacing,
+                encoder: Arc::clone(encoder),
+            };
+            tokio::spawn(actor.run(Arc::clone(shared)))
+        })
+        .collect();
+    collect_streams(args, tasks).await
 }
 
 /// Closes every episode; returns the frames the server applied, summed.

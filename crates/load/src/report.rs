@@ -6,6 +6,7 @@ use serde::Serialize;
 
 use crate::latency::LatencySummary;
 use crate::noisy_neighbour::NoisyReport;
+use crate::server_latency::ServerLatency;
 
 /// The settings a run used.
 #[derive(Debug, Clone, Serialize)]
@@ -22,6 +23,8 @@ pub struct RunSettings {
     pub decision_every: u64,
     pub client_threads: usize,
     pub trace_length: Option<u32>,
+    /// Episodes per StepBatch stream; 0 for one StreamFrames stream per episode.
+    pub batch: usize,
 }
 
 /// OpenEpisode cost.
@@ -75,6 +78,8 @@ pub struct LoadReport {
     /// How late a plain thread's 1 ms sleeps woke during the streaming: the machine's
     /// own stalls, which bound every latency above.
     pub sleep_lateness: LatencySummary,
+    /// The server's own frame latency over the run (`--metrics-addr`).
+    pub server_latency: Option<ServerLatency>,
     pub setup: SetupSummary,
     pub memory: Option<MemoryReport>,
     /// The costly episode and the health probe beside the run (`--noisy-neighbour`).
@@ -91,7 +96,7 @@ impl fmt::Display for LoadReport {
         writeln!(
             f,
             "{} at {}: {} episodes x {} subgoals, K = {}, {} frames each, rate {}, \
-             {} connections, window {}, decision every {}",
+             {} connections, window {}, decision every {}{}",
             self.target,
             self.addr,
             s.episodes,
@@ -101,7 +106,12 @@ impl fmt::Display for LoadReport {
             s.rate,
             s.connections,
             s.window,
-            s.decision_every
+            s.decision_every,
+            if s.batch > 0 {
+                format!(", batches of {}", s.batch)
+            } else {
+                String::new()
+            }
         )?;
         writeln!(
             f,
@@ -125,6 +135,13 @@ impl fmt::Display for LoadReport {
             "frame-to-reward latency (us): p50 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1}  mean {:.1}  ({} samples)",
             l.p50_us, l.p99_us, l.p999_us, l.max_us, l.mean_us, l.count
         )?;
+        if let Some(l) = &self.server_latency {
+            writeln!(
+                f,
+                "server-side ({} path, received to answered, us): p50 {:.1}  p90 {:.1}  p99 {:.1}  p99.9 {:.1}  ({} frames)",
+                l.path, l.p50_us, l.p90_us, l.p99_us, l.p999_us, l.count
+            )?;
+        }
         let z = &self.sleep_lateness;
         writeln!(
             f,

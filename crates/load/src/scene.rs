@@ -62,17 +62,23 @@ impl TabletopScene {
         &self.steps
     }
 
+    /// The plan's objects, in order: every cube, then every bowl.
+    pub fn objects(&self) -> Vec<String> {
+        let colours = &COLOURS[..self.subgoals];
+        colours
+            .iter()
+            .map(|c| format!("{c} cube"))
+            .chain(colours.iter().map(|c| format!("{c} bowl")))
+            .collect()
+    }
+
     /// OpenEpisode for this scene: the whole plan given, so no VLM and no image; the
     /// first step's boxes as initial detections and h0 as they show it.
     pub fn open_request(&self, filter: pb::FilterSettings) -> pb::OpenEpisodeRequest {
         let colours = &COLOURS[..self.subgoals];
         let cube = |c: &str| format!("{c} cube");
         let bowl = |c: &str| format!("{c} bowl");
-        let objects = colours
-            .iter()
-            .map(|c| cube(c))
-            .chain(colours.iter().map(|c| bowl(c)))
-            .collect();
+        let objects = self.objects();
         let subgoals = colours
             .iter()
             .map(|c| pb::SubgoalSpec {

@@ -154,21 +154,51 @@ pub fn episodes_closed(reason: &'static str, count: usize) {
     metrics::counter!(EPISODES_CLOSED, "reason" => reason).increment(count as u64);
 }
 
+/// The handles of the per-frame series, looked up once: a lookup hashes the series'
+/// key, and these are recorded hundreds of thousands of times a second.
+struct FrameSeries {
+    frames: metrics::Counter,
+    decisions: metrics::Counter,
+    duration: metrics::Histogram,
+    /// By [`FramePath`], in its order.
+    latency: [metrics::Histogram; 3],
+}
+
+fn frame_series() -> &'static FrameSeries {
+    static SERIES: OnceLock<FrameSeries> = OnceLock::new();
+    SERIES.get_or_init(|| {
+        // Handles made before the recorder is installed would record nowhere.
+        let _ = handle();
+        let latency = |path: FramePath| metrics::histogram!(FRAME_LATENCY, "path" => path.as_str());
+        FrameSeries {
+            frames: metrics::counter!(FRAMES),
+            decisions: metrics::counter!(DECISIONS),
+            duration: metrics::histogram!(FRAME_DURATION),
+            latency: [
+                latency(FramePath::Stream),
+                latency(FramePath::Batch),
+                latency(FramePath::Push),
+            ],
+        }
+    })
+}
+
 /// One frame applied in `took`; `decision` when it was answered with a reward.
 pub fn frame_applied(decision: bool, took: Duration) {
-    metrics::counter!(FRAMES).increment(1);
+    let series = frame_series();
+    series.frames.increment(1);
     if decision {
-        metrics::counter!(DECISIONS).increment(1);
+        series.decisions.increment(1);
     }
-    metrics::histogram!(FRAME_DURATION).record(took.as_secs_f64());
+    series.duration.record(took.as_secs_f64());
 }
 
 /// How frames arrive, the values of the `path` label of [`frame_latency`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FramePath {
-    Stream,
-    Batch,
-    Push,
+    Stream = 0,
+    Batch = 1,
+    Push = 2,
 }
 
 impl FramePath {
@@ -184,8 +214,7 @@ impl FramePath {
 /// `frames` frames that arrived together were answered `took` after their message
 /// arrived.
 pub fn frame_latency(path: FramePath, frames: usize, took: Duration) {
-    metrics::histogram!(FRAME_LATENCY, "path" => path.as_str())
-        .record_many(took.as_secs_f64(), frames);
+    frame_series().latency[path as usize].record_many(took.as_secs_f64(), frames);
 }
 
 /// An affordance undefined on a frame, by the evaluator's kind.
@@ -239,7 +268,10 @@ pub async fn serve(
     let upkeep = {
         let shutdown = shutdown.clone();
         tokio::spawn(async move {
-            let mut tick = tokio::time::interval(Duration::from_secs(5));
+            // The exporter keeps every histogram sample until upkeep folds it into the
+            // buckets: at 250k frames a second, two samples a frame, each second of
+            // delay holds 4 MB.
+            let mut tick = tokio::time::interval(Duration::from_secs(1));
             loop {
                 tokio::select! {
                     _ = tick.tick() => handle.run_upkeep(),

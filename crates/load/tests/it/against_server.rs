@@ -154,3 +154,53 @@ async fn a_noisy_neighbour_runs_beside_the_measured_streams() {
     );
     server.shutdown().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn batched_actors_step_every_episode_and_read_the_servers_histogram() {
+    let server = server().await;
+    let metrics = server.metrics_addr().to_string();
+    // 7 episodes in batches of 3: actors of 3, 3 and 1 episodes.
+    let report = load(
+        &server,
+        &[
+            "--episodes",
+            "7",
+            "--frames-per-episode",
+            "10",
+            "--batch",
+            "3",
+            "--decision-every",
+            "2",
+            "--metrics-addr",
+            &metrics,
+        ],
+    )
+    .await;
+    assert!(report.problems.is_empty(), "{:?}", report.problems);
+    assert_eq!(report.settings.batch, 3);
+    assert_eq!((report.frames_sent, report.frames_applied), (70, 70));
+    // Decisions: frames 1, 2, 4, 6, 8 and 10 of each episode.
+    assert_eq!(report.rewards, 42);
+    // One latency sample per vector step after the first: 9 steps of 3 actors.
+    assert_eq!(report.latency.count, 27);
+    assert_eq!(report.first_reward.count, 3);
+    let server_side = report.server_latency.as_ref().unwrap();
+    assert_eq!(server_side.path, "batch");
+    // Every frame of the 27 measured and 3 first steps, whatever other tests add to
+    // this process's recorder under other paths.
+    assert!(server_side.count >= 70, "{server_side:?}");
+    assert!(server_side.p50_us <= server_side.p99_us);
+    server.shutdown().await;
+}
+
+#[test]
+fn batches_step_in_lock_step() {
+    let args =
+        LoadArgs::try_parse_from(["t2reward-load", "--batch", "8", "--window", "2"]).unwrap();
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    let error = runtime.block_on(t2reward_load::run(&args)).unwrap_err();
+    assert!(error.to_string().contains("--window"), "{error}");
+}
