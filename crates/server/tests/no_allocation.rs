@@ -2,7 +2,8 @@
 //! nothing: this binary counts every heap allocation of the process while an episode
 //! takes hundreds of frames, decisions, unseen targets, unknown and repeated labels
 //! included. It runs without libtest's harness (a plain `main`), so that no other
-//! thread allocates while the count runs.
+//! thread allocates while the count runs. The same count bounds the live heap of an
+//! open episode at the server's default settings.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -102,6 +103,93 @@ fn detections(i: u64) -> Vec<CheckedDetection<'static>> {
 fn main() {
     applying_a_frame_to_a_warm_episode_allocates_nothing();
     println!("test applying_a_frame_to_a_warm_episode_allocates_nothing ... ok");
+    an_episode_of_four_subgoals_holds_at_most_16_kib_after_300_frames();
+    println!("test an_episode_of_four_subgoals_holds_at_most_16_kib_after_300_frames ... ok");
+}
+
+/// The load benchmark's episode: four cubes each going into the bowl of its colour, K =
+/// 100, the server's default filter and trace. Its live heap, counted from before it is
+/// built to after 300 frames, is what an open episode costs the server beyond the
+/// registry's entry.
+fn an_episode_of_four_subgoals_holds_at_most_16_kib_after_300_frames() {
+    let colours = ["red", "green", "blue", "yellow"];
+    let objects: Vec<String> = colours
+        .iter()
+        .map(|c| format!("{c} cube"))
+        .chain(colours.iter().map(|c| format!("{c} bowl")))
+        .collect();
+    let subgoals = colours
+        .iter()
+        .map(|c| Subgoal {
+            text: format!("The {c} cube is inside the {c} bowl."),
+            target: format!("{c} cube"),
+            references: vec![format!("{c} bowl")],
+            initially_satisfied: false,
+            affordance: inside(&format!("{c} bowl")),
+        })
+        .collect();
+    let frame = |i: u64| -> Vec<t2reward_affordance::Detection> {
+        let y = 100.0 + (i % 80) as f64 * 3.0;
+        (0..4)
+            .flat_map(|k| {
+                let x = 80.0 + 150.0 * k as f64;
+                [
+                    t2reward_affordance::Detection::new(
+                        format!("{} cube", colours[k]),
+                        Rect::new(x - 15.0, y - 15.0, x + 15.0, y + 15.0).unwrap(),
+                        0.9,
+                    ),
+                    t2reward_affordance::Detection::new(
+                        format!("{} bowl", colours[k]),
+                        Rect::new(x - 50.0, 330.0, x + 50.0, 410.0).unwrap(),
+                        0.9,
+                    ),
+                ]
+            })
+            .collect()
+    };
+    let frames: Vec<Vec<t2reward_affordance::Detection>> = (0..300).map(frame).collect();
+    let region = Region::new(GLOBAL);
+    let init = EpisodeInit {
+        task: "Place the cubes into the matching colored bowls".into(),
+        labels: HashMap::new(),
+        image: ImageSize::new(640, 480),
+        plan: Plan { objects, subgoals },
+        filter: FilterConfig {
+            seed: 5,
+            ..FilterConfig::default()
+        },
+        // The trace the server keeps when the client does not ask for one.
+        trace_length: t2reward_server::grpc::convert::DEFAULT_TRACE_LENGTH,
+        max_frame_cost: RequestLimits::default().max_frame_cost,
+    };
+    let first: Vec<CheckedDetection<'_>> = frames[0].iter().map(CheckedDetection::from).collect();
+    let mut episode = Episode::new(init, &first).unwrap();
+    drop(first);
+    let opened = region.change();
+    for (i, detections) in frames.iter().enumerate() {
+        let checked: Vec<CheckedDetection<'_>> =
+            detections.iter().map(CheckedDetection::from).collect();
+        let frame = CheckedFrame {
+            index: i as u64 + 1,
+            decision: true,
+            detections: &checked,
+        };
+        episode.apply(&frame).unwrap();
+    }
+    let streamed = region.change();
+    let live = |c: stats_alloc::Stats| c.bytes_allocated as i64 - c.bytes_deallocated as i64;
+    println!(
+        "live heap of one episode: {} bytes open, {} bytes after 300 frames",
+        live(opened),
+        live(streamed)
+    );
+    assert_eq!(episode.counters().frames, 300);
+    assert!(
+        live(streamed) <= 16 * 1024,
+        "an open episode holds {} bytes after 300 frames",
+        live(streamed)
+    );
 }
 
 fn applying_a_frame_to_a_warm_episode_allocates_nothing() {
