@@ -1,5 +1,6 @@
 //! The `t2reward` command line. Its shape is a contract that the README, the deploy
-//! files and the tests rely on: `t2reward serve [...]`, `t2reward health [--addr A]`.
+//! files and the tests rely on: `t2reward serve [...]`, `t2reward health [--addr A]`,
+//! `t2reward relabel --input F --output F`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -26,6 +27,9 @@ pub enum Command {
     Serve(ServeArgs),
     /// Ask a running server's health service; exit 0 when it is SERVING.
     Health(HealthArgs),
+    /// Rewards for recorded trajectories, in-process: JSON Lines in, rewards and h_hat
+    /// per frame out.
+    Relabel(crate::relabel::RelabelArgs),
     /// Check or evaluate an affordance program.
     #[command(subcommand)]
     Affordance(crate::affordance_tool::AffordanceCommand),
@@ -73,8 +77,10 @@ pub(crate) fn humantime_duration(text: &str) -> Result<Duration, String> {
 /// Runs the command line; the process exits with the returned code.
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
-    if let Command::Affordance(command) = cli.command {
-        return crate::affordance_tool::run(command);
+    match cli.command {
+        Command::Affordance(command) => return crate::affordance_tool::run(command),
+        Command::Relabel(args) => return crate::relabel::relabel(&args),
+        Command::Serve(_) | Command::Health(_) => {}
     }
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -90,6 +96,7 @@ pub fn run() -> ExitCode {
         Command::Serve(args) => runtime.block_on(serve(args)),
         Command::Health(args) => runtime.block_on(crate::health::check(args)),
         Command::Affordance(command) => crate::affordance_tool::run(command),
+        Command::Relabel(args) => crate::relabel::relabel(&args),
     };
     // The drain has had its time; work still on a blocking thread stops at its next
     // frame, and the process does not wait for anything longer than that.

@@ -16,5 +16,7 @@ pub mod connection_deadlines;
 pub mod health;
 pub mod limits;
 pub mod metrics;
+pub mod planners;
+pub mod relabel;
 pub mod server;
 pub mod telemetry;

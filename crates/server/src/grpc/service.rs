@@ -14,9 +14,6 @@ use tokio_stream::wrappers::ReceiverStream;
 use tokio_util::sync::CancellationToken;
 use tonic::{Request, Response, Status, Streaming};
 
-use t2reward_vlm::config::VlmConfig;
-use t2reward_vlm::planner::SetupPlanner;
-
 use crate::config::Config;
 use crate::core::episode::Episode;
 use crate::core::error::{EndReason, ServiceError, echo};
@@ -27,6 +24,7 @@ use crate::grpc::frame_pool::FramePool;
 use crate::grpc::{batch, convert, deadline, setup, status, validate};
 use crate::limits::RequestLimits;
 use crate::metrics;
+use crate::planners::Planners;
 
 /// What every call shares.
 #[derive(Debug)]
@@ -39,10 +37,8 @@ pub struct AppState {
     pub stopping: CancellationToken,
     /// Where costly frame work runs.
     pub frame_pool: FramePool,
-    /// The configured planner, and the offline rules planner that a request may pick
-    /// by name (`vlm_backend = "rules"`) whatever is configured.
-    planner: Arc<dyn SetupPlanner>,
-    rules: Arc<dyn SetupPlanner>,
+    /// The configured planner, and the rules planner a request may name.
+    planners: Planners,
 }
 
 impl AppState {
@@ -54,33 +50,12 @@ impl AppState {
                 config.episodes.max_open,
                 config.episodes.remember_ended,
             ),
-            planner: config.vlm.build_planner()?,
-            rules: VlmConfig::default().build_planner()?,
+            planners: Planners::new(&config.vlm)?,
             config: config.clone(),
             draining: CancellationToken::new(),
             stopping: CancellationToken::new(),
             frame_pool: FramePool::for_this_machine(),
         })
-    }
-
-    /// The planner a request names (empty: the configured one).
-    fn planner_named(&self, name: &str) -> Result<&Arc<dyn SetupPlanner>, ServiceError> {
-        if name.is_empty() || name == self.planner.backend() {
-            Ok(&self.planner)
-        } else if name == self.rules.backend() {
-            Ok(&self.rules)
-        } else {
-            let (configured, rules) = (self.planner.backend(), self.rules.backend());
-            let offered = if configured == rules {
-                format!("{configured:?}")
-            } else {
-                format!("{configured:?} and {rules:?}")
-            };
-            Err(ServiceError::invalid(
-                "vlm_backend",
-                format!("unknown backend {}; this server has {offered}", echo(name)),
-            ))
-        }
     }
 
     /// New episodes and re-checks are refused once the drain begins.
@@ -163,7 +138,10 @@ impl RewardApi {
     ) -> Result<pb::OpenEpisodeResponse, ServiceError> {
         self.state.ensure_accepting()?;
         let reservation = self.state.registry.reserve()?;
-        let planner = self.state.planner_named(&request.vlm_backend)?;
+        let planner = self
+            .state
+            .planners
+            .named("vlm_backend", &request.vlm_backend)?;
         let task = request.task.clone();
         let (episode, setup) = setup::open_episode(
             planner.as_ref(),
@@ -263,7 +241,7 @@ impl RewardApi {
             limits: self.state.config.limits.plan_limits(),
             ..check
         };
-        let planner = &self.state.planner;
+        let planner = self.state.planners.configured();
         let outcome = planner.recheck(&check).await.map_err(ServiceError::Setup)?;
         // A revised plan is as untrusted as the first one: the same bounds hold.
         setup::check_plan(&outcome.plan, limits)?;

@@ -17,6 +17,7 @@ mod open_validation;
 mod recheck_revises_plan;
 mod reflection_lists_services;
 mod registry_limit;
+mod relabel;
 mod sigterm_drain;
 mod soak;
 mod step_batch;

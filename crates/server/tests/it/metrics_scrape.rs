@@ -47,7 +47,10 @@ async fn metrics_count_episodes_frames_and_calls() {
         .into_inner();
     let reply = replies.message().await.unwrap().unwrap();
     assert_eq!(reply.results.len(), 3);
-    assert!(replies.message().await.unwrap().is_none(), "the stream ends OK");
+    assert!(
+        replies.message().await.unwrap().is_none(),
+        "the stream ends OK"
+    );
 
     let page = common::scrape(&server).await;
     assert_eq!(value_of(&page, "t2reward_episodes_opened_total"), 1.0);
