@@ -7,14 +7,15 @@ import enum
 import threading
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import grpc
 import numpy as np
 
 from . import convert
+from .batch_stream import DEFAULT_REPLY_TIMEOUT, BatchStream
 from .convert import DetectionLike
-from .errors import T2RewardError, Unavailable, from_rpc_error
+from .errors import T2RewardError, Unavailable, from_entry_error, from_rpc_error
 from .frame_stream import FrameStream
 from .v1 import reward_pb2 as pb
 from .v1 import reward_pb2_grpc
@@ -39,8 +40,40 @@ CLIENT_TIMEOUT = _ClientDefault.TIMEOUT
 Timeout = float | None | _ClientDefault
 """Seconds, None for no deadline, or CLIENT_TIMEOUT."""
 
-SETUP_METHODS = frozenset({"OpenEpisode", "Recheck"})
+SETUP_METHODS = frozenset({"OpenEpisode", "OpenEpisodes", "Recheck"})
 """The calls that wait for the VLM, held to ``Client.setup_timeout``."""
+
+OpenRequestLike = pb.OpenEpisodeRequest | Mapping[str, Any]
+"""An OpenEpisodeRequest, or a mapping of ``open_request``'s arguments."""
+
+
+def open_request(
+    image: np.ndarray | bytes | None,
+    task: str,
+    detections: Iterable[DetectionLike] | None = None,
+    *,
+    plan: pb.PlanOverrides | Mapping[str, Any] | None = None,
+    labels: Mapping[str, str] | None = None,
+    vlm_backend: str = "",
+    image_size: tuple[int, int] | None = None,
+    **filter_options: Any,
+) -> pb.OpenEpisodeRequest:
+    """The OpenEpisodeRequest ``Client.open_episode`` sends for these arguments (see
+    there); ``Client.open_episodes`` takes a list of them."""
+    request = pb.OpenEpisodeRequest(
+        task=task,
+        initial_detections=[convert.to_detection(d) for d in detections or ()],
+        filter=convert.filter_settings(**filter_options),
+        labels=dict(labels or {}),
+        vlm_backend=vlm_backend,
+    )
+    if image is not None:
+        request.image = convert.encode_image(image)
+    if image_size is not None:
+        request.image_size.width, request.image_size.height = (int(v) for v in image_size)
+    if plan is not None:
+        request.plan.CopyFrom(convert.plan_overrides(plan))
+    return request
 
 
 class Client:
@@ -133,21 +166,77 @@ class Client:
         ``switch_rate``, ``subgoal_weights``, ``completion_threshold``, ``epsilon``,
         ``trace_length``, ...) set the filter; ``motion="paper"`` is the paper's
         Algorithm 1."""
-        request = pb.OpenEpisodeRequest(
-            task=task,
-            initial_detections=[convert.to_detection(d) for d in detections or ()],
-            filter=convert.filter_settings(**filter_options),
-            labels=dict(labels or {}),
+        request = open_request(
+            image,
+            task,
+            detections,
+            plan=plan,
+            labels=labels,
             vlm_backend=vlm_backend,
+            image_size=image_size,
+            **filter_options,
         )
-        if image is not None:
-            request.image = convert.encode_image(image)
-        if image_size is not None:
-            request.image_size.width, request.image_size.height = (int(v) for v in image_size)
-        if plan is not None:
-            request.plan.CopyFrom(convert.plan_overrides(plan))
         response = self._unary("OpenEpisode", request, timeout)
         return Episode(self, response)
+
+    @overload
+    def open_episodes(
+        self,
+        requests: Iterable[OpenRequestLike],
+        *,
+        timeout: Timeout = ...,
+        return_exceptions: Literal[False] = ...,
+    ) -> list[Episode]: ...
+
+    @overload
+    def open_episodes(
+        self,
+        requests: Iterable[OpenRequestLike],
+        *,
+        timeout: Timeout = ...,
+        return_exceptions: Literal[True],
+    ) -> list[Episode | T2RewardError]: ...
+
+    def open_episodes(
+        self,
+        requests: Iterable[OpenRequestLike],
+        *,
+        timeout: Timeout = CLIENT_TIMEOUT,
+        return_exceptions: bool = False,
+    ) -> list[Episode] | list[Episode | T2RewardError]:
+        """Opens several episodes in one OpenEpisodes call, their setups running
+        concurrently on the server under one deadline (the setup timeout).
+
+        ``requests`` are OpenEpisodeRequests or mappings of ``open_request``'s
+        arguments (``{"image": ..., "task": ..., "detections": ..., "seed": 3}``).
+        Returns the episodes in request order. An entry that fails becomes the
+        exception ``open_episode`` would have raised for it (``InvalidArgument``,
+        ``ResourceExhausted``, ... with the server's ``kind``; its ``entry`` is the
+        position in ``requests``): by default the episodes that did open are closed
+        and the first failed entry's exception is raised; with
+        ``return_exceptions=True`` it takes the entry's place in the list instead and
+        the other episodes stay open. A failure of the call itself (no connection, too
+        many entries) raises either way."""
+        messages = [r if isinstance(r, pb.OpenEpisodeRequest) else open_request(**r) for r in requests]
+        if not messages:
+            return []
+        response = self._unary("OpenEpisodes", pb.OpenEpisodesRequest(episodes=messages), timeout)
+        if len(response.results) != len(messages):
+            raise T2RewardError(f"OpenEpisodes answered {len(response.results)} of {len(messages)} entries")
+        results: list[Episode | T2RewardError] = [
+            Episode(self, result.episode) if result.HasField("episode") else from_entry_error(result.error, entry=i)
+            for i, result in enumerate(response.results)
+        ]
+        if return_exceptions:
+            return results
+        errors = [r for r in results if isinstance(r, T2RewardError)]
+        if errors:
+            for result in results:
+                if isinstance(result, Episode):
+                    with contextlib.suppress(T2RewardError):
+                        result.close()
+            raise errors[0]
+        return [r for r in results if isinstance(r, Episode)]
 
     def push_frames(
         self, episode_id: str, frames: Iterable[pb.Frame], *, timeout: Timeout = CLIENT_TIMEOUT
@@ -187,6 +276,18 @@ class Client:
 
         return FrameStream(open_call, episode_id, take_index)
 
+    def step_batch(
+        self, *, timeout: float | None = None, reply_timeout: float | None = DEFAULT_REPLY_TIMEOUT
+    ) -> BatchStream:
+        """A StepBatch call: one stream for stepping many episodes, one message per
+        step (see ``BatchStream``). ``timeout`` bounds the whole stream (None: no
+        deadline), ``reply_timeout`` each step's wait for its reply."""
+
+        def open_call(requests):
+            return self._stub.StepBatch(requests, timeout=timeout, metadata=self._metadata)
+
+        return BatchStream(open_call, reply_timeout=reply_timeout)
+
     def close(self) -> None:
         """Closes the channel; streams still open are cancelled."""
         if not self._closed:
@@ -213,6 +314,7 @@ class Episode:
         self._index_lock = threading.Lock()
         self._stream: FrameStream | None = None
         self._summary: pb.EpisodeSummary | None = None
+        self._label_indices: dict[str, int] | None = None
 
     @property
     def id(self) -> str:
@@ -230,6 +332,14 @@ class Episode:
         return [s.text for s in self.response.plan.subgoals]
 
     @property
+    def label_indices(self) -> dict[str, int]:
+        """Each object label's index in the plan's ``objects`` (the plan at open), the
+        ``label_index`` a frame may name it by."""
+        if self._label_indices is None:
+            self._label_indices = convert.label_indices(self.response.plan.objects)
+        return self._label_indices
+
+    @property
     def closed(self) -> bool:
         return self._summary is not None
 
@@ -238,6 +348,24 @@ class Episode:
             index = self._next_index
             self._next_index += 1
             return index
+
+    def make_frames(
+        self,
+        frames: Iterable[Iterable[DetectionLike]],
+        *,
+        decision_last: bool = True,
+        by_label_index: bool = False,
+    ) -> list[pb.Frame]:
+        """Frame messages for ``frames`` (each a list of detections) with the
+        episode's next indices, the last one a decision frame unless
+        ``decision_last`` is False. With ``by_label_index`` the plan's objects are
+        named by their ``label_index`` (other labels by name)."""
+        frames = list(frames)
+        names = self.label_indices if by_label_index else None
+        return [
+            convert.to_frame(self._take_index(), detections, decision_last and i == len(frames) - 1, names)
+            for i, detections in enumerate(frames)
+        ]
 
     def stream(self, *, timeout: float | None = None) -> FrameStream:
         """The episode's frame stream, opened on first use (and again after one
@@ -255,11 +383,7 @@ class Episode:
     ) -> pb.PushFramesResponse:
         """Sends frames (each a list of detections) in one unary call; the last one
         is a decision frame unless ``decision_last`` is False."""
-        frames = list(frames)
-        messages = [
-            convert.to_frame(self._take_index(), detections, decision_last and i == len(frames) - 1)
-            for i, detections in enumerate(frames)
-        ]
+        messages = self.make_frames(frames, decision_last=decision_last)
         return self.client.push_frames(self.id, messages, timeout=timeout)
 
     def get(self, *, include_trace: bool = False, timeout: Timeout = CLIENT_TIMEOUT) -> pb.GetEpisodeResponse:

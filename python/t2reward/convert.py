@@ -70,7 +70,11 @@ def image_size(image: np.ndarray | bytes | bytearray | memoryview) -> tuple[int,
     return int(array.shape[1]), int(array.shape[0])
 
 
-def to_detection(detection: DetectionLike) -> pb.Detection:
+def to_detection(detection: DetectionLike, label_indices: Mapping[str, int] | None = None) -> pb.Detection:
+    """A Detection message. With ``label_indices`` (an open episode's plan objects by
+    label, ``Episode.label_indices``), a label found there is sent as its
+    ``label_index`` instead of its name; other labels go by name (the server ignores
+    and counts them as it does any label outside the plan)."""
     if isinstance(detection, pb.Detection):
         return detection
     if isinstance(detection, Mapping):
@@ -83,11 +87,35 @@ def to_detection(detection: DetectionLike) -> pb.Detection:
         label, *box = detection[:5]
         score = detection[5] if len(detection) == 6 else 0.0
     x1, y1, x2, y2 = (float(v) for v in box)
-    return pb.Detection(label=str(label), box=pb.BoundingBox(x1=x1, y1=y1, x2=x2, y2=y2), score=float(score))
+    message = pb.Detection(box=pb.BoundingBox(x1=x1, y1=y1, x2=x2, y2=y2), score=float(score))
+    label = str(label)
+    index = label_indices.get(label) if label_indices is not None else None
+    if index is None:
+        message.label = label
+    else:
+        message.label_index = index
+    return message
 
 
-def to_frame(index: int, detections: Iterable[DetectionLike], decision: bool = False) -> pb.Frame:
-    return pb.Frame(index=int(index), detections=[to_detection(d) for d in detections], decision=bool(decision))
+def to_frame(
+    index: int,
+    detections: Iterable[DetectionLike],
+    decision: bool = False,
+    label_indices: Mapping[str, int] | None = None,
+) -> pb.Frame:
+    return pb.Frame(
+        index=int(index),
+        detections=[to_detection(d, label_indices) for d in detections],
+        decision=bool(decision),
+    )
+
+
+def label_indices(objects: Iterable[str]) -> dict[str, int]:
+    """Each object label's index in a plan's ``objects`` (the first, should one repeat)."""
+    indices: dict[str, int] = {}
+    for i, label in enumerate(objects):
+        indices.setdefault(label, i)
+    return indices
 
 
 def filter_settings(**options: Any) -> pb.FilterSettings:

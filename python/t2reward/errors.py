@@ -3,11 +3,20 @@
 Every failed call raises a ``T2RewardError`` subclass chosen by status code, carrying
 the code, the server's message, its trailing metadata and the server's stable error
 kind (``episode_closed``, ``invalid_frame``, ``vlm_unavailable``, ...), read from the
-``t2reward-error`` metadata key, to branch on without parsing the message."""
+``t2reward-error`` metadata key, to branch on without parsing the message.
+
+A failed entry of a batch call (OpenEpisodes, StepBatch) comes as an ``EntryError``
+message instead of a status; ``from_entry_error`` makes it the same exception the
+whole call would have raised, kind included."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import grpc
+
+if TYPE_CHECKING:
+    from .v1 import reward_pb2 as pb
 
 ERROR_KIND_KEY = "t2reward-error"
 """The trailing-metadata key in which the server sends its error kind."""
@@ -17,6 +26,8 @@ class T2RewardError(Exception):
     """A call to the t2reward service failed."""
 
     code: grpc.StatusCode = grpc.StatusCode.UNKNOWN
+    entry: int | None = None
+    """For the error of one entry of a batch call: the entry's position in it."""
 
     def __init__(self, message: str, code: grpc.StatusCode | None = None, metadata: dict[str, str] | None = None):
         super().__init__(message)
@@ -124,6 +135,8 @@ _BY_CODE: dict[grpc.StatusCode, type[T2RewardError]] = {
 _BY_CODE[grpc.StatusCode.DATA_LOSS] = InternalError
 _BY_CODE[grpc.StatusCode.UNKNOWN] = InternalError
 
+_CODE_BY_NUMBER: dict[int, grpc.StatusCode] = {code.value[0]: code for code in grpc.StatusCode}
+
 
 def error_class(code: grpc.StatusCode) -> type[T2RewardError]:
     """The exception class raised for a status code."""
@@ -137,3 +150,16 @@ def from_rpc_error(error: grpc.RpcError) -> T2RewardError:
     trailing = error.trailing_metadata() if hasattr(error, "trailing_metadata") else None
     metadata = {k: v if isinstance(v, str) else v.hex() for k, v in (trailing or ())}
     return error_class(code)(message, code=code, metadata=metadata)
+
+
+def from_entry_error(error: pb.EntryError, entry: int | None = None) -> T2RewardError:
+    """The ``T2RewardError`` for one failed entry of a batch call: the class its code
+    maps to, its message, and its kind as ``kind`` (in ``metadata``, as a failed call
+    carries it), so ``except EpisodeNotFound`` and ``error.kind == "episode_closed"``
+    work alike for whole calls and single entries. ``entry`` is the entry's position
+    in its batch, kept as the error's ``entry``."""
+    code = _CODE_BY_NUMBER.get(error.code, grpc.StatusCode.UNKNOWN)
+    metadata = {ERROR_KIND_KEY: error.kind} if error.kind else {}
+    exception = error_class(code)(error.message, code=code, metadata=metadata)
+    exception.entry = entry
+    return exception

@@ -24,6 +24,21 @@ from .v1 import reward_pb2 as pb
 
 ADDRESS_VARIABLE = "T2REWARD_ADDRESS"
 
+MAX_TRACE_LENGTH = 10_000
+"""The most trace rows the server keeps for an episode."""
+
+
+def trace_length_for(env: gymnasium.Env) -> int:
+    """Trace rows enough for every frame of one episode of ``env``: its step limit
+    (``spec.max_episode_steps``) times its frames per step (``frames_per_step`` of the
+    tabletop scenes) and the opening frame, capped at the server's 10000; 10000 when
+    either is unknown."""
+    steps = env.spec.max_episode_steps if env.spec is not None else None
+    per_step = getattr(env.unwrapped, "frames_per_step", None)
+    if not isinstance(steps, int) or not isinstance(per_step, int):
+        return MAX_TRACE_LENGTH
+    return max(1, min(MAX_TRACE_LENGTH, steps * per_step + 1))
+
 
 class T2RewardWrapper(gymnasium.Wrapper):
     """Replaces each step's reward with the service's.
@@ -39,6 +54,14 @@ class T2RewardWrapper(gymnasium.Wrapper):
     a subprocess (SB3's SubprocVecEnv) from a pickled factory. ``address`` defaults
     to the environment variable T2REWARD_ADDRESS. Other keyword options are
     FilterSettings fields, passed to ``Client.open_episode``.
+
+    ``record_trace=True`` keeps the episode's h_hat per frame in ``self.trace``: the
+    server's trace, which it keeps only when asked (FilterSettings.trace_length, off
+    by default), so unless ``trace_length`` is given the wrapper asks for one row per
+    frame the episode can have (``trace_length_for``).
+
+    For a vector of envs, ``t2reward.vector`` steps every sub-env's episode with one
+    message per vector step instead of one stream per sub-env.
     """
 
     def __init__(
@@ -70,6 +93,8 @@ class T2RewardWrapper(gymnasium.Wrapper):
         self._reward_timeout = reward_timeout
         self._filter_options = filter_options
         self._record_trace = record_trace
+        if record_trace and filter_options.get("trace_length") is None:
+            self._filter_options = dict(filter_options, trace_length=trace_length_for(env))
         self._client: Client | None = None
         self._episode: Episode | None = None
         self._stream: FrameStream | None = None

@@ -5,7 +5,8 @@ rewards at decision frames, as a PNG.
     python -m t2reward.plot --address 127.0.0.1:50051 --episode ID -o out.png
 
 TRACE.json is the format of ``t2reward.trace`` (what ``T2RewardWrapper`` records
-with ``record_trace=True``); ``--episode`` reads the trace the server keeps instead.
+with ``record_trace=True``); ``--episode`` reads the trace the server keeps instead
+(only for episodes opened with ``trace_length`` above 0).
 """
 
 from __future__ import annotations
@@ -93,7 +94,10 @@ def main(argv: list[str] | None = None) -> int:
             from .client import Client
 
             with Client(args.address, token=args.token) as client:
-                trace = EpisodeTrace.from_get_episode(client.get_episode(args.episode, include_trace=True))
+                state = client.get_episode(args.episode, include_trace=True)
+            if state.trace_off:
+                raise ValueError(f"episode {args.episode} keeps no trace: open it with trace_length above 0")
+            trace = EpisodeTrace.from_get_episode(state)
         plot_trace(trace, args.output, args.threshold)
     except (OSError, ValueError, KeyError) as error:
         print(f"error: {error}", file=sys.stderr)

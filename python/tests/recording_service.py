@@ -95,6 +95,26 @@ class RecordingRewardService(reward_pb2_grpc.RewardServiceServicer):
         updates = [u for u in (self._apply(request.episode_id, f, context) for f in request.frames) if u]
         return pb.PushFramesResponse(updates=updates, frames_seen=len(self.frames[request.episode_id]))
 
+    def StepBatch(self, request_iterator, context):
+        """Per message: waits for ``stream_gate``, then answers each entry, an unknown
+        episode or an out-of-order index failing only its entry."""
+        self._check("StepBatch", context)
+        for message in request_iterator:
+            self.stream_gate.wait()
+            results = []
+            for entry in message.frames:
+                last = self._last_index.get(entry.episode_id, -1)
+                if entry.episode_id not in self.frames:
+                    error = pb.EntryError(code=5, message="episode not found", kind="episode_not_found")
+                    results.append(pb.StepResult(episode_id=entry.episode_id, error=error))
+                elif entry.frame.index <= last:
+                    error = pb.EntryError(code=3, message=f"frame index after {last}", kind="invalid_frame")
+                    results.append(pb.StepResult(episode_id=entry.episode_id, error=error))
+                else:
+                    update = self._apply(entry.episode_id, entry.frame, context)
+                    results.append(pb.StepResult(episode_id=entry.episode_id, update=update))
+            yield pb.StepBatchResponse(results=results)
+
     def GetEpisode(self, request, context):
         self._check("GetEpisode", context)
         if request.episode_id == SLOW_EPISODE:

@@ -34,7 +34,7 @@ def open_scene(client, env, info, **options):
 
 def test_round_trip_plans_the_scene_and_answers_each_decision(client, scene):
     env, info = scene
-    episode = open_scene(client, env, info, seed=11, particles=200)
+    episode = open_scene(client, env, info, seed=11, particles=200, trace_length=64)
     # The rules planner derives the subgoals of docs/demo-tasks.md.
     assert sorted(subgoal_key(s) for s in episode.subgoals) == sorted(
         subgoal_key(s.text) for s in env.unwrapped.subgoals
@@ -53,12 +53,25 @@ def test_round_trip_plans_the_scene_and_answers_each_decision(client, scene):
         assert all(0.0 <= h <= 1.0 for h in update.h_hat)
     state = episode.get(include_trace=True)
     assert state.counters.frames == sent and state.counters.decisions == 2
+    # The trace was asked for at open (it is off by default): one row per frame.
+    assert not state.trace_off
+    assert [row.frame_index for row in state.trace if row.frame_index > 0] == list(range(1, sent + 1))
+    assert sum(row.HasField("reward") for row in state.trace) == 2
     assert state.task == env.unwrapped.task
     summary = episode.close()
     assert summary.frames == sent and summary.decisions == 2
     assert summary.total_reward == pytest.approx(state.counters.total_reward)
     with pytest.raises(t2reward.EpisodeNotFound):
         client.get_episode(episode.id)
+
+
+def test_the_trace_is_off_unless_asked_for(client, scene):
+    env, info = scene
+    with open_scene(client, env, info) as episode:
+        episode.push([info["detections"][0]])
+        state = episode.get(include_trace=True)
+        assert state.trace_off and len(state.trace) == 0
+        assert state.filter.trace_length == 0
 
 
 def test_unknown_episode_is_episode_not_found(client):

@@ -76,6 +76,9 @@ def test_the_episode_closes_when_the_env_episode_ends(address, service):
     env = wrapped(address, record_trace=True)
     env.reset(seed=1)
     first = env.episode.id
+    # The server keeps no trace unless asked: one row per frame of a whole episode
+    # (10 steps of 4 frames, and the opening frame).
+    assert service.open_requests[0].filter.trace_length == 10 * 4 + 1
     steps = 0
     while True:
         _, _, terminated, truncated, info = env.step(env.unwrapped.expert_action())
