@@ -9,7 +9,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .sources import make_env
+from .sources import SERVICE_REWARDS, make_env, service_vector
 
 ACTORS = 4
 N_STEPS = 128
@@ -84,8 +84,11 @@ def episode_logger(episodes: list[tuple[int, float]]):
 def vec_env(scene: str, reward: str, seed: int, address: str | None):
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    factories = [make_env(scene, reward, rank, seed, address) for rank in range(ACTORS)]
-    return SubprocVecEnv(factories, start_method="forkserver")
+    factories = [make_env(scene, reward, rank, seed) for rank in range(ACTORS)]
+    venv = SubprocVecEnv(factories, start_method="forkserver")
+    if reward in SERVICE_REWARDS:
+        return service_vector(venv, scene, reward, seed, address)
+    return venv
 
 
 def train(scene: str, reward: str, seed: int, steps: int, address: str | None, on_steps=None) -> RunResult:

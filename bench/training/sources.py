@@ -24,8 +24,9 @@ import numpy as np
 
 from bench.accuracy.methods import plan_overrides
 from bench.accuracy.noise import LEVELS, wrong_answers
-from t2reward.client import Episode
-from t2reward.gym import T2RewardWrapper
+from t2reward.client import open_request
+from t2reward.v1 import reward_pb2 as pb
+from t2reward.vector import EpisodeVector
 
 REWARDS = ("env", "service", "paper", "vlm_score", "random")
 SERVICE_REWARDS = ("service", "paper")
@@ -36,46 +37,67 @@ FILTER_OPTIONS = {"service": {}, "paper": {"motion": "paper"}}
 """FilterSettings per service source; ``paper`` selects Algorithm 1's motion."""
 
 
-class NoisedPlanService(T2RewardWrapper):
-    """Service rewards on the rules planner's plan with h0 answered by a noisy VQA.
+class NoisedPlanVector(EpisodeVector):
+    """Service rewards for a vector of actors on the rules planner's plan, with h0
+    answered by a noisy VQA, one OpenEpisodes call and one StepBatch message per
+    vector step for all actors.
 
-    Per episode: the rules planner plans from the first frame's boxes (an episode
-    opened and closed at once), then the episode is opened on that plan with each
-    initial answer flipped with probability ``vqa_error``. No image is sent: the
-    plan is given whole, so the service needs only the image size."""
+    Per opening: the rules planner plans every opening actor's episode from its first
+    frame's boxes (episodes opened together and closed at once), then each is opened
+    on that plan with each initial answer flipped with probability ``vqa_error``, from
+    actor ``rank``'s own generator. No image is sent: the plan is given whole, so the
+    service needs only the image size."""
 
-    def __init__(self, env: gymnasium.Env, address: str, *, seed: int, vqa_error: float = VQA_ERROR, **options: Any):
-        super().__init__(env, address, vlm_backend="rules", **options)
-        self._rng = np.random.default_rng(seed)
-        self._episode_seed = seed * 1_000_003
-        self.h0_flips = 0
-        """Initial answers the noisy VQA got wrong, over all episodes."""
-        self._vqa_error = vqa_error
-
-    def _open_episode(self, task: str, initial: list) -> Episode:
-        camera = self.env.unwrapped.camera
-        size = (camera.width, camera.height)
-        probe = self.client.open_episode(
-            None, task, initial, vlm_backend="rules", image_size=size, labels=self._labels, timeout=self._open_timeout
-        )
-        probe.close()
-        plan = probe.plan
-        rules_h0 = np.array([s.initially_satisfied for s in plan.subgoals], dtype=bool)
-        noised = wrong_answers(rules_h0, self._vqa_error, self._rng)
-        self.h0_flips += int(np.count_nonzero(noised != rules_h0))
-        self._episode_seed += 1
-        options = dict(self._filter_options, seed=self._episode_seed)
-        return self.client.open_episode(
-            None,
-            task,
-            initial,
-            plan=plan_overrides(plan, noised.tolist()),
+    def __init__(self, num_envs: int, address: str, *, seed: int, image_size: tuple[int, int],
+                 vqa_error: float = VQA_ERROR, **options: Any):  # fmt: skip
+        actor_seeds = [actor_seed(seed, rank) for rank in range(num_envs)]
+        super().__init__(
+            num_envs,
+            address,
             vlm_backend="rules",
-            image_size=size,
-            labels=self._labels,
-            timeout=self._open_timeout,
+            # Actor r's n-th episode, as a single-env run of actor r would number it.
+            seed=lambda rank, n: actor_seeds[rank] * 1_000_003 + n + 1,
             **options,
         )
+        self._rngs = [np.random.default_rng(s) for s in actor_seeds]
+        self._image_size = image_size
+        self._vqa_error = vqa_error
+        self.h0_flips = 0
+        """Initial answers the noisy VQA got wrong, over all episodes."""
+
+    def requests(self, indices, images, tasks, first_frames) -> list[pb.OpenEpisodeRequest]:
+        probes = self.client.open_episodes(
+            [
+                open_request(None, task, frame, vlm_backend="rules", image_size=self._image_size)
+                for task, frame in zip(tasks, first_frames)
+            ],
+            timeout=self._open_timeout,
+        )
+        requests = []
+        for i, task, frame, probe in zip(indices, tasks, first_frames, probes):
+            probe.close()
+            rules_h0 = np.array([s.initially_satisfied for s in probe.plan.subgoals], dtype=bool)
+            noised = wrong_answers(rules_h0, self._vqa_error, self._rngs[i])
+            self.h0_flips += int(np.count_nonzero(noised != rules_h0))
+            requests.append(
+                open_request(
+                    None,
+                    task,
+                    frame,
+                    plan=plan_overrides(probe.plan, noised.tolist()),
+                    vlm_backend="rules",
+                    image_size=self._image_size,
+                    labels=self.episode_labels(i),
+                    seed=self.filter_seed(i),
+                    **self._filter_options,
+                )
+            )
+        return requests
+
+
+def actor_seed(seed: int, rank: int) -> int:
+    """The seed of actor ``rank``'s env, action space and noise in run ``seed``."""
+    return seed * 100 + rank
 
 
 class VlmScoreReward(gymnasium.Wrapper):
@@ -105,25 +127,40 @@ class VlmScoreReward(gymnasium.Wrapper):
         return obs, reward, terminated, truncated, dict(info, env_reward=env_reward)
 
 
-def make_env(scene: str, reward: str, rank: int, seed: int, address: str | None) -> Callable[[], gymnasium.Env]:
-    """The factory of actor ``rank``'s env for ``reward`` (pickled into SubprocVecEnv)."""
+def make_env(scene: str, reward: str, rank: int, seed: int) -> Callable[[], gymnasium.Env]:
+    """The factory of actor ``rank``'s env for ``reward`` (pickled into SubprocVecEnv);
+    service rewards wrap the vector of these (``service_vector``)."""
     if reward not in REWARDS:
         raise ValueError(f"unknown reward source {reward!r}; known: {REWARDS}")
-    if reward in SERVICE_REWARDS and address is None:
-        raise ValueError(f"the {reward} reward needs a service address")
-    actor_seed = seed * 100 + rank
+    own_seed = actor_seed(seed, rank)
 
     def make() -> gymnasium.Env:
         import t2reward.envs  # noqa: F401  (registers the scenes in this process)
 
         env = gymnasium.make(scene, boxes="projected", render_mode=None)
-        env.reset(seed=actor_seed)
-        env.action_space.seed(actor_seed)
-        if reward in SERVICE_REWARDS:
-            labels = {"bench": "training", "reward": reward, "actor": str(rank)}
-            return NoisedPlanService(env, address, seed=actor_seed, labels=labels, **FILTER_OPTIONS[reward])
+        env.reset(seed=own_seed)
+        env.action_space.seed(own_seed)
         if reward == "vlm_score":
-            return VlmScoreReward(env, seed=actor_seed)
+            return VlmScoreReward(env, seed=own_seed)
         return env
 
     return make
+
+
+def service_vector(venv, scene: str, reward: str, seed: int, address: str | None):
+    """``venv`` with ``reward``'s service rewards: the actors' frames of each vector step
+    in one StepBatch message."""
+    from t2reward.vector import T2RewardVecEnv
+
+    if address is None:
+        raise ValueError(f"the {reward} reward needs a service address")
+    camera = venv.get_attr("camera", indices=[0])[0]
+    service = NoisedPlanVector(
+        venv.num_envs,
+        address,
+        seed=seed,
+        image_size=(camera.width, camera.height),
+        labels={"bench": "training", "reward": reward, "scene": scene},
+        **FILTER_OPTIONS[reward],
+    )
+    return T2RewardVecEnv(venv, service=service)

@@ -179,23 +179,12 @@ class EpisodeVector:
         indices = [int(i) for i in indices]
         if not indices:
             return []
-        requests = []
-        for i, image, task, detections in zip(indices, images, tasks, first_frames):
+        for i, task in zip(indices, tasks):
             if self.episodes[i] is not None:
                 raise RuntimeError(f"sub-env {i} has an open episode; finish it first")
             if not task:
                 raise AttributeError(f"sub-env {i} has no task text: give task= or set the env's task")
-            requests.append(
-                open_request(
-                    np.asarray(image),
-                    task,
-                    detections,
-                    labels={**self._labels, "env_index": str(i)},
-                    vlm_backend=self._vlm_backend,
-                    seed=self.filter_seed(i),
-                    **self._filter_options,
-                )
-            )
+        requests = self.requests(indices, images, tasks, [list(d) for d in first_frames])
         results = self.client.open_episodes(requests, timeout=self._open_timeout, return_exceptions=True)
         infos = []
         for i, result in zip(indices, results):
@@ -211,6 +200,33 @@ class EpisodeVector:
                 self._fail(result, info)
             infos.append(info)
         return infos
+
+    def requests(
+        self,
+        indices: Sequence[int],
+        images: Sequence[Any],
+        tasks: Sequence[str],
+        first_frames: Sequence[list[Any]],
+    ) -> list[pb.OpenEpisodeRequest]:
+        """The OpenEpisodeRequest of each sub-env of ``indices``, in order; a subclass
+        may open episodes otherwise (with plan overrides, say), as
+        ``T2RewardWrapper._open_episode`` may."""
+        return [
+            open_request(
+                np.asarray(image),
+                task,
+                detections,
+                labels=self.episode_labels(i),
+                vlm_backend=self._vlm_backend,
+                seed=self.filter_seed(i),
+                **self._filter_options,
+            )
+            for i, image, task, detections in zip(indices, images, tasks, first_frames)
+        ]
+
+    def episode_labels(self, env_index: int) -> dict[str, str]:
+        """The free-form labels of sub-env ``env_index``'s episodes."""
+        return {**self._labels, "env_index": str(env_index)}
 
     def finish(self, indices: Iterable[int], *, quiet: bool = False) -> list[dict[str, Any]]:
         """Closes the episodes of the sub-envs of ``indices``; returns what goes into
@@ -329,6 +345,8 @@ class T2RewardVecEnv(VecEnvWrapper):
     ``env_reward``, ``h_hat``, ``t2reward_done``, ``frame_index`` and ``episode_id``,
     as ``T2RewardWrapper``'s.
 
+    ``service`` is an ``EpisodeVector`` (a subclass that opens episodes its own way)
+    to use instead of one built from the options.
     ``address`` defaults to T2REWARD_ADDRESS; ``seed`` is the filter seed (see
     ``FilterSeed``: one per sub-env makes sub-env i's rewards those of
     ``T2RewardWrapper(..., seed=seed[i])``); other keyword options are FilterSettings
@@ -342,11 +360,16 @@ class T2RewardVecEnv(VecEnvWrapper):
         address: str | None = None,
         *,
         task: str | None = None,
+        service: EpisodeVector | None = None,
         **options: Any,
     ):
         super().__init__(venv)
         self.task = task
-        self.service = EpisodeVector(venv.num_envs, address, **options)
+        if service is not None and (options or address is not None):
+            raise ValueError("give either service= or the options to build one, not both")
+        if service is not None and service.num_envs != venv.num_envs:
+            raise ValueError(f"service= serves {service.num_envs} sub-envs, the VecEnv has {venv.num_envs}")
+        self.service = service if service is not None else EpisodeVector(venv.num_envs, address, **options)
 
     def _open(self, indices: Sequence[int]) -> None:
         indices = [int(i) for i in indices]
