@@ -75,7 +75,7 @@ pub use geometry::{ImageSize, Point, Rect, RectCapExceeded, RectError, Region};
 pub use labels::{LabelError, LabelTable, Slot};
 pub use limits::ProgramLimits;
 pub use outcome::{Outcome, UndefinedKind};
-pub use program::{AffordanceProgram, CompileContext, check, compile};
+pub use program::{AffordanceProgram, CompileContext, check, compile, diagnose};
 pub use scene::{FrameCounts, SceneState, UnknownSlot};
 pub use scratch::Scratch;
 

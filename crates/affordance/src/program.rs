@@ -89,14 +89,24 @@ fn build(
     image: ImageSize,
     limits: &ProgramLimits,
 ) -> Result<compiler::Compiled, CompileError> {
+    build_all(source, labels, image, limits).map_err(|mut errors| errors.swap_remove(0))
+}
+
+/// [`build`] with every error it finds, in source order (never an empty list).
+fn build_all(
+    source: &str,
+    labels: &LabelTable,
+    image: ImageSize,
+    limits: &ProgramLimits,
+) -> Result<compiler::Compiled, Vec<CompileError>> {
     if !image.is_valid() {
-        return Err(context_error(format!(
+        return Err(vec![context_error(format!(
             "image size must be at least 1x1 pixels, found {}x{}",
             image.width, image.height
-        )));
+        ))]);
     }
     if source.len() > limits.max_source_bytes {
-        return Err(CompileError {
+        return Err(vec![CompileError {
             kind: CompileErrorKind::Limit,
             line: 1,
             column: 1,
@@ -105,10 +115,26 @@ fn build(
                 source.len(),
                 limits.max_source_bytes
             ),
-        });
+        }]);
     }
-    let ast = parser::parse(source, limits).map_err(|d: Diag| d.locate(source))?;
-    compiler::compile_ast(source, &ast, labels, limits).map_err(|d| d.locate(source))
+    let locate = |diags: Vec<Diag>| -> Vec<CompileError> {
+        let mut errors: Vec<CompileError> = diags.into_iter().map(|d| d.locate(source)).collect();
+        errors.sort_by_key(|e| (e.line, e.column));
+        errors
+    };
+    let ast = parser::parse(source, limits).map_err(locate)?;
+    compiler::compile_ast(source, &ast, labels, limits).map_err(locate)
+}
+
+/// Every error [`compile`] can tell apart in `source`, in source order; empty when it
+/// compiles. Syntax errors are found statement by statement, past the first; the
+/// compiler's checks then run per function. For a repair prompt that names every
+/// mistake at once instead of one per round.
+pub fn diagnose(source: &str, context: &CompileContext<'_>) -> Vec<CompileError> {
+    match build_all(source, context.labels, context.image, &context.limits) {
+        Err(errors) => errors,
+        Ok(_) => compile(source, context).err().into_iter().collect(),
+    }
 }
 
 /// Checks `source` against the labels and image size: `Ok` if it would compile for any

@@ -51,6 +51,12 @@ pub(crate) fn answer(
         FakeStage::Satisfied => {
             let reference = reference_of(user);
             let target = target_of(user);
+            if script.sloppy_satisfied && !broken_sent.contains(&target) {
+                broken_sent.push(target);
+                return format!(
+                    "```python\ndef satisfied(boxes):\n    r = boxes[\"{reference}\"]\n    for b in boxes:\n        pass\n    area += 1\n    import numpy as np\n    return shrink(r, 0.2 * r.width, 0.2 * r.height)\n```"
+                );
+            }
             if script.broken_satisfied && !broken_sent.contains(&target) {
                 broken_sent.push(target);
                 return format!(

@@ -50,6 +50,9 @@ pub struct Script {
     pub garbage: Vec<FakeStage>,
     /// Answer the first `satisfied` request of each subgoal with a broken program.
     pub broken_satisfied: bool,
+    /// Answer the first `satisfied` request of each subgoal with sloppy code: three
+    /// Python constructs the language lacks, one per line, as chatty models write.
+    pub sloppy_satisfied: bool,
     /// Extra objects the re-check finds.
     pub recheck_finds: Vec<String>,
     /// Objects the scene holds (the object-list answer).
@@ -71,6 +74,7 @@ impl Default for Script {
             retry_after: None,
             garbage: Vec::new(),
             broken_satisfied: false,
+            sloppy_satisfied: false,
             recheck_finds: Vec::new(),
             objects: scene::OBJECTS.map(String::from).to_vec(),
             subgoals: scene::SUBGOALS.map(String::from).to_vec(),

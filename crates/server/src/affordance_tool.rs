@@ -106,7 +106,8 @@ fn read(path: &Path) -> Result<String, String> {
     String::from_utf8(bytes).map_err(|e| format!("{}: not UTF-8 text: {e}", path.display()))
 }
 
-/// `Ok("ok\n")` or the compile error prefixed with the file name.
+/// `Ok("ok\n")` or every compile error found, one per line, each prefixed with the
+/// file name.
 pub fn check(args: &CheckArgs) -> Result<String, String> {
     let source = read(&args.file)?;
     let labels = LabelTable::new(
@@ -116,9 +117,26 @@ pub fn check(args: &CheckArgs) -> Result<String, String> {
             .filter(|l| !l.is_empty()),
     )
     .map_err(|e| format!("--labels: {e}"))?;
-    t2reward_affordance::check(&source, &labels, args.image, &ProgramLimits::default())
-        .map(|()| "ok\n".to_owned())
-        .map_err(|e| format!("{}:{e}", args.file.display()))
+    let first =
+        t2reward_affordance::check(&source, &labels, args.image, &ProgramLimits::default()).err();
+    let Some(first) = first else {
+        return Ok("ok\n".to_owned());
+    };
+    // Every mistake, as a repair prompt gets them; they do not depend on the target.
+    let all = labels
+        .labels()
+        .first()
+        .map(|target| {
+            let context = t2reward_affordance::CompileContext::new(&labels, target, args.image);
+            t2reward_affordance::diagnose(&source, &context)
+        })
+        .filter(|all| !all.is_empty())
+        .unwrap_or_else(|| vec![first]);
+    Err(all
+        .iter()
+        .map(|e| format!("{}:{e}", args.file.display()))
+        .collect::<Vec<_>>()
+        .join("\n"))
 }
 
 fn read_boxes(path: &Path) -> Result<BTreeMap<String, Rect>, String> {
@@ -270,6 +288,31 @@ mod tests {
             "{error}"
         );
         assert!(error.contains("\"blue bowl\""), "{error}");
+
+        // Two mistakes on two lines: a loop, and an augmented assignment.
+        let sloppy = file(
+            &dir,
+            "sloppy.py",
+            "def satisfied(boxes):\n    for b in boxes:\n        pass\n    \
+             return boxes[\"red bowl\"]\n\ndef unsatisfied(boxes):\n    \
+             n += 1\n    return workspace()\n",
+        );
+        let args = CheckArgs {
+            file: sloppy.clone(),
+            ..args
+        };
+        let error = check(&args).unwrap_err();
+        assert_eq!(
+            error.lines().count(),
+            2,
+            "every mistake, one per line: {error}"
+        );
+        assert!(
+            error
+                .lines()
+                .all(|l| l.starts_with(&format!("{}:", sloppy.display()))),
+            "{error}"
+        );
     }
 
     #[test]

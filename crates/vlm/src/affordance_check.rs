@@ -4,7 +4,7 @@
 
 use t2reward_affordance::{
     CompileContext, CompileError, Detection, ImageSize, LabelTable, Outcome, SceneState, Scratch,
-    compile,
+    compile, diagnose,
 };
 
 /// Compiles `source` for `target`; the error displays as `line:column: message`.
@@ -15,6 +15,26 @@ pub(crate) fn check(
     image_size: ImageSize,
 ) -> Result<(), CompileError> {
     compile(source, &CompileContext::new(labels, target, image_size)).map(|_| ())
+}
+
+/// Like [`check`], the error listing every mistake the compiler can tell apart, one
+/// `line:column: message` per line: what a repair prompt sends back, so that sloppy
+/// code is fixed in one round rather than one mistake per round.
+pub(crate) fn check_all(
+    source: &str,
+    labels: &LabelTable,
+    target: &str,
+    image_size: ImageSize,
+) -> Result<(), String> {
+    let errors = diagnose(source, &CompileContext::new(labels, target, image_size));
+    if errors.is_empty() {
+        return Ok(());
+    }
+    Err(errors
+        .iter()
+        .map(ToString::to_string)
+        .collect::<Vec<_>>()
+        .join("\n"))
 }
 
 /// Whether the target's centre lies in the `satisfied` region (d1 = 0) when

@@ -151,12 +151,17 @@ fn same(a: &Instr, b: &Instr) -> bool {
 }
 
 /// Compiles a parsed program against the plan's labels.
+/// Compiles a parsed program against the plan's labels. The program's structure (its
+/// functions) is checked whole, every mistake reported; then `satisfied`, then
+/// `unsatisfied`, each to its first error, `unsatisfied` also when `satisfied` failed
+/// unless it calls `satisfied`.
 pub(crate) fn compile_ast(
     src: &str,
     ast: &Ast,
     labels: &LabelTable,
     limits: &ProgramLimits,
-) -> Result<Compiled, Diag> {
+) -> Result<Compiled, Vec<Diag>> {
+    let mut diags = Vec::new();
     let mut satisfied_fn = None;
     let mut unsatisfied_fn = None;
     for f in &ast.functions {
@@ -165,7 +170,7 @@ pub(crate) fn compile_ast(
             "satisfied" => &mut satisfied_fn,
             "unsatisfied" => &mut unsatisfied_fn,
             _ => {
-                return Err(Diag::new(
+                diags.push(Diag::new(
                     Kind::Structure,
                     f.name.start as usize,
                     format!(
@@ -173,25 +178,32 @@ pub(crate) fn compile_ast(
                          `def satisfied(boxes):` and optionally `def unsatisfied(boxes):`"
                     ),
                 ));
+                continue;
             }
         };
         if slot.is_some() {
-            return Err(Diag::new(
+            diags.push(Diag::new(
                 Kind::Structure,
                 f.name.start as usize,
                 format!("`{name}` is defined twice: define each function once"),
             ));
+            continue;
         }
         *slot = Some(f);
     }
+    if !diags.is_empty() {
+        // A misnamed function is the likelier mistake than a missing one.
+        return Err(diags);
+    }
     let Some(satisfied_fn) = satisfied_fn else {
         let at = unsatisfied_fn.map_or(0, |f| f.at as usize);
-        return Err(Diag::new(
+        diags.push(Diag::new(
             Kind::Structure,
             at,
             "missing `def satisfied(boxes):`: a program defines `satisfied`, returning the \
              region where the target is when the subgoal holds, and optionally `unsatisfied`",
         ));
+        return Err(diags);
     };
 
     let mut c = Compiler {
@@ -211,10 +223,23 @@ pub(crate) fn compile_ast(
         satisfied: None,
         memo: Vec::new(),
     };
-    let satisfied = c.function(satisfied_fn)?;
+    let satisfied = match c.function(satisfied_fn) {
+        Ok(satisfied) => satisfied,
+        Err(diag) => {
+            diags.push(diag);
+            // `unsatisfied` has its own mistakes to report, unless it builds on the
+            // `satisfied` that failed.
+            if let Some(f) = unsatisfied_fn.filter(|f| !calls_satisfied(src, ast, f))
+                && let Err(diag) = c.function(f)
+            {
+                diags.push(diag);
+            }
+            return Err(diags);
+        }
+    };
     c.satisfied = Some(satisfied);
     let unsatisfied = match unsatisfied_fn {
-        Some(f) => c.function(f)?,
+        Some(f) => c.function(f).map_err(|d| vec![d])?,
         None => {
             // Everywhere in the image but the satisfied region.
             let ws = c.pure(Reg::Box, |dst| Instr::Workspace { dst });
@@ -241,6 +266,55 @@ pub(crate) fn compile_ast(
         layout: c.layout,
         slots_read: c.slots_read,
     })
+}
+
+/// Whether `f` calls `satisfied(...)` anywhere in its body.
+fn calls_satisfied(src: &str, ast: &Ast, f: &Function) -> bool {
+    let mut stack: Vec<ExprId> = f
+        .body
+        .iter()
+        .map(|stmt| match *stmt {
+            Stmt::Assign { value, .. } | Stmt::Return { value, .. } => value,
+        })
+        .collect();
+    while let Some(id) = stack.pop() {
+        match ast.expr(id).kind {
+            ExprKind::Call {
+                callee,
+                first,
+                count,
+            } => {
+                let named = ast.expr(callee);
+                if named.kind == ExprKind::Name && named.span.text(src) == "satisfied" {
+                    return true;
+                }
+                stack.push(callee);
+                stack.extend_from_slice(ast.call_args(first, count));
+            }
+            ExprKind::Attr { base, .. } | ExprKind::Neg(base) | ExprKind::Not(base) => {
+                stack.push(base);
+            }
+            ExprKind::Index { base, index } => stack.extend([base, index]),
+            ExprKind::Binary { lhs, rhs, .. } | ExprKind::Logic { lhs, rhs, .. } => {
+                stack.extend([lhs, rhs]);
+            }
+            ExprKind::Compare {
+                first,
+                first_link,
+                count,
+            } => {
+                stack.push(first);
+                stack.extend(ast.compare_links(first_link, count).iter().map(|l| l.rhs));
+            }
+            ExprKind::IfElse {
+                then,
+                cond,
+                otherwise,
+            } => stack.extend([then, cond, otherwise]),
+            ExprKind::Number(_) | ExprKind::Bool(_) | ExprKind::Str(_) | ExprKind::Name => {}
+        }
+    }
+    false
 }
 
 fn err(kind: Kind, at: u32, message: impl Into<String>) -> Diag {

@@ -91,11 +91,17 @@ struct Parser<'s> {
     max_depth: usize,
     max_nodes: usize,
     depth: usize,
+    /// Errors found so far; parsing goes on after each at the next statement or
+    /// function, so that one report lists every mistake it can tell apart.
+    diags: Vec<Diag>,
 }
 
+/// Errors one parse reports at most; past them the rest is not worth reading.
+const MAX_DIAGS: usize = 16;
+
 /// Parses `source` (already checked against `max_source_bytes`).
-pub(crate) fn parse(source: &str, limits: &ProgramLimits) -> Result<Ast, Diag> {
-    let toks = tokenize(source)?;
+pub(crate) fn parse(source: &str, limits: &ProgramLimits) -> Result<Ast, Vec<Diag>> {
+    let toks = tokenize(source).map_err(|d| vec![d])?;
     let mut p = Parser {
         src: source,
         toks,
@@ -105,9 +111,16 @@ pub(crate) fn parse(source: &str, limits: &ProgramLimits) -> Result<Ast, Diag> {
         max_depth: limits.depth(),
         max_nodes: limits.max_nodes,
         depth: 0,
+        diags: Vec::new(),
     };
-    p.module()?;
-    Ok(p.ast)
+    if let Err(fatal) = p.module() {
+        p.diags.push(fatal);
+    }
+    if p.diags.is_empty() {
+        Ok(p.ast)
+    } else {
+        Err(p.diags)
+    }
 }
 
 impl<'s> Parser<'s> {
@@ -239,8 +252,42 @@ impl<'s> Parser<'s> {
         Ok(id)
     }
 
+    /// Records `diag` and skips to the next line that starts at `indent` columns or
+    /// fewer (the next statement of a body, or the next top-level line): the lines
+    /// between belong to the construct that failed. Returns the error itself once too
+    /// many have been found, or for a bound on the program's size, which ends parsing.
+    fn recover(&mut self, diag: Diag, indent: u32) -> Result<(), Diag> {
+        if diag.kind == Kind::Limit || self.diags.len() + 1 >= MAX_DIAGS {
+            return Err(diag);
+        }
+        self.diags.push(diag);
+        loop {
+            let t = self.advance();
+            if t.tok == Tok::End {
+                return Ok(());
+            }
+            if t.tok == Tok::Newline {
+                let next = self.peek();
+                if next.tok == Tok::End || next.indent.is_some_and(|i| i <= indent) {
+                    return Ok(());
+                }
+            }
+        }
+    }
+
     fn module(&mut self) -> Result<(), Diag> {
         loop {
+            if let Err(diag) = self.top_level() {
+                self.recover(diag, 0)?;
+            } else if self.peek().tok == Tok::End {
+                return Ok(());
+            }
+        }
+    }
+
+    /// One top-level line: a function, a docstring or a blank line.
+    fn top_level(&mut self) -> Result<(), Diag> {
+        {
             let t = self.peek();
             match t.tok {
                 Tok::End => return Ok(()),
@@ -282,6 +329,7 @@ impl<'s> Parser<'s> {
                 }
             }
         }
+        Ok(())
     }
 
     fn if_statement(&self, t: Token) -> Diag {
@@ -354,17 +402,22 @@ impl<'s> Parser<'s> {
                 if t.tok == Tok::End || line_indent == 0 {
                     break;
                 }
-                if line_indent != indent {
-                    return Err(self.error(
+                let statement = if line_indent == indent {
+                    self.statement(&mut body)
+                } else {
+                    Err(self.error(
                         Kind::Syntax,
                         t.start,
                         format!(
                             "inconsistent indentation: expected {indent} columns like the \
                              first line of the body, found {line_indent}"
                         ),
-                    ));
+                    ))
+                };
+                if let Err(diag) = statement {
+                    // The body goes on at its next line of the same indentation.
+                    self.recover(diag, indent)?;
                 }
-                self.statement(&mut body)?;
             }
         } else {
             self.statement(&mut body)?;
@@ -1012,16 +1065,21 @@ mod tests {
         let ok = "def satisfied(boxes):\n    return 1 + 1 + 1\n";
         assert!(parse(ok, &limits).is_ok());
         let deep = "def satisfied(boxes):\n    return 1 + 1 + 1 + 1 + 1\n";
-        let e = parse(deep, &limits).unwrap_err();
-        assert_eq!(e.kind, Kind::Limit);
+        // A bound on the size ends the parse at once: one error, the limit's.
+        let limit_only = |source: &str, limits: &ProgramLimits| {
+            let errors = parse(source, limits).unwrap_err();
+            assert_eq!(errors.len(), 1, "{errors:?}");
+            errors[0].kind
+        };
+        assert_eq!(limit_only(deep, &limits), Kind::Limit);
         let attrs = "def satisfied(boxes):\n    return b.x.x.x.x.x\n";
-        assert_eq!(parse(attrs, &limits).unwrap_err().kind, Kind::Limit);
+        assert_eq!(limit_only(attrs, &limits), Kind::Limit);
         let parens = "def satisfied(boxes):\n    return ((((((1))))))\n";
-        assert_eq!(parse(parens, &limits).unwrap_err().kind, Kind::Limit);
+        assert_eq!(limit_only(parens, &limits), Kind::Limit);
         let nodes = ProgramLimits {
             max_nodes: 3,
             ..ProgramLimits::default()
         };
-        assert_eq!(parse(ok, &nodes).unwrap_err().kind, Kind::Limit);
+        assert_eq!(limit_only(ok, &nodes), Kind::Limit);
     }
 }

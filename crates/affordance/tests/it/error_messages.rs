@@ -607,3 +607,52 @@ fn kinds_have_stable_names() {
     assert_eq!(Kind::UnknownFunction.as_str(), "unknown_function");
     assert_eq!(Kind::Limit.as_str(), "limit");
 }
+
+#[test]
+fn diagnose_reports_every_mistake_at_once_in_source_order() {
+    use t2reward_affordance::diagnose;
+    let labels = LabelTable::new(["red cube", "red bowl"]).unwrap();
+    let context = CompileContext::new(&labels, "red cube", IMAGE);
+    // Three Python-isms a VLM writes, one per line, and a sound line between them.
+    let sloppy = "import numpy as np\n\
+                  def satisfied(boxes):\n    \
+                  bowl = boxes[\"red bowl\"]\n    \
+                  for b in boxes:\n        \
+                  pass\n    \
+                  area += 1\n    \
+                  return shrink(bowl, 5, 5)\n";
+    let errors = diagnose(sloppy, &context);
+    let found: Vec<(u32, u32, Kind)> = errors.iter().map(|e| (e.line, e.column, e.kind)).collect();
+    assert_eq!(
+        found,
+        [
+            (1, 1, Kind::Unsupported),
+            (4, 5, Kind::Unsupported),
+            (6, 10, Kind::Unsupported)
+        ],
+        "{errors:#?}"
+    );
+    assert!(
+        errors[1].message.contains("loops are not supported"),
+        "{}",
+        errors[1]
+    );
+    // compile reports the first of them, as before.
+    assert_eq!(compile(sloppy, &context).err(), Some(errors[0].clone()));
+
+    // Past the syntax, each function's first mistake: both functions here.
+    let two = "def satisfied(boxes):\n    return shirnk(boxes[\"red bowl\"], 5, 5)\n\n\
+               def unsatisfied(boxes):\n    return boxes[\"blue bowl\"]\n";
+    let errors = diagnose(two, &context);
+    assert_eq!(
+        errors.iter().map(|e| (e.line, e.kind)).collect::<Vec<_>>(),
+        [(2, Kind::UnknownFunction), (5, Kind::UnknownLabel)],
+        "{errors:#?}"
+    );
+    // An `unsatisfied` built on the failed `satisfied` adds nothing of its own.
+    let built_on = "def satisfied(boxes):\n    return shirnk(boxes[\"red bowl\"], 5, 5)\n\n\
+                    def unsatisfied(boxes):\n    return workspace() - satisfied(boxes)\n";
+    assert_eq!(diagnose(built_on, &context).len(), 1);
+    let sound = "def satisfied(boxes):\n    return boxes[\"red bowl\"]\n";
+    assert!(diagnose(sound, &context).is_empty());
+}

@@ -177,13 +177,12 @@ impl VlmStages {
                             scene.max_bytes
                         ))
                     } else {
-                        affordance_check::check(
+                        affordance_check::check_all(
                             &whole,
                             scene.labels,
                             &subgoal.target,
                             scene.image_size,
                         )
-                        .map_err(|err| err.to_string())
                     };
                     match checked {
                         Ok(()) => {

@@ -44,6 +44,40 @@ async fn repair_prompt_fixes_a_broken_program() {
 }
 
 #[tokio::test]
+async fn one_repair_prompt_names_every_mistake_of_sloppy_code() {
+    // One repair allowed: enough only if the prompt lists all three mistakes at once.
+    let (vlm, planner) = common::fake_vlm_planner_with(|c| c.repair_attempts = 1).await;
+    vlm.script(|s| s.sloppy_satisfied = true);
+    let outcome = planner.plan(&scene::request()).await.unwrap();
+    assert_eq!(vlm.count(FakeStage::Repair), 3, "one repair per subgoal");
+    let repair = vlm
+        .calls()
+        .into_iter()
+        .find(|c| c.stage == FakeStage::Repair)
+        .unwrap();
+    for (at, says) in [
+        ("3:5:", "loops are not supported"),
+        ("5:10:", "augmented assignment"),
+        ("6:5:", "imports are not supported"),
+    ] {
+        assert!(
+            repair.user.contains(&format!("{at} {says}")),
+            "no {at} {says} in {}",
+            repair.user
+        );
+    }
+    assert!(
+        outcome
+            .report
+            .warnings
+            .iter()
+            .all(|w| !w.contains("rules planner's program")),
+        "repaired, not replaced: {:?}",
+        outcome.report.warnings
+    );
+}
+
+#[tokio::test]
 async fn a_program_that_never_compiles_falls_back_to_its_relations_program() {
     let (vlm, planner) = common::fake_vlm_planner_with(|c| c.repair_attempts = 0).await;
     vlm.script(|s| s.broken_satisfied = true);
