@@ -5,13 +5,19 @@ starts a fresh ``t2reward serve --vlm rules`` on loopback ports and runs
 ``t2reward-load`` against it as fast as rewards come back (and, for E = 1000, at a fixed
 half of the 50,000 frames/s target, for the latency at that load); then starts a fresh
 numpy peer (``python -m bench.peer.peer_server``) and runs the same load against it,
-bounded by --peer-duration. A fresh server per run keeps the memory per episode
+bounded by --peer-duration. With ``--batch B`` both are stepped as vectorised actors do
+(``t2reward-load --batch B``: one StepBatch stream per B episodes, one message per
+vector step, lock-step), so the ratio stays like for like. The t2reward server's own
+frame latency (its ``t2reward_frame_seconds`` histogram, read through
+``t2reward-load --metrics-addr``) is recorded beside the client's (``server_latency``).
+A fresh server per run keeps the memory per episode
 (VmRSS after the episodes have streamed, minus before opening, over E) from counting
 what an earlier run left behind. The load average (``/proc/loadavg``) is recorded
 before each run, since other work on the machine moves the numbers.
 
     .venv/bin/python -m bench.run_load                       # E = 100, 1000, 5000, twice each
     .venv/bin/python -m bench.run_load --episodes 100 --repeat 1 --skip-build
+    .venv/bin/python -m bench.run_load --episodes 100 --repeat 1 --skip-build --batch 64
 
 Prints a Markdown table (and writes it to --out) and keeps every report as JSON lines
 in --json-out.
@@ -84,10 +90,13 @@ def row(r: dict) -> str:
         return f"{value / 1024:.1f}" if value is not None else "-"
 
     stall = r["sleep_lateness"]
+    server = r.get("server_latency")
+    server_side = f"{server['p50_us']:.0f} / {server['p99_us']:.0f}" if server else "-"
     return (
-        f"| {r['target']} | {s['episodes']} | {s['rate']} | {s['window']} | {s['frames_per_episode']} "
-        f"| {r['frames_sent']} | {r['frames_per_second']:,.0f} | {lat['p50_us']:.0f} | {lat['p90_us']:.0f} "
-        f"| {lat['p99_us']:.0f} | {lat['p999_us']:.0f} | {stall['p99_us']:.0f} / {stall['max_us']:.0f} "
+        f"| {r['target']} | {s['episodes']} | {s['rate']} | {s['window']} | {s.get('batch') or '-'} "
+        f"| {s['frames_per_episode']} | {r['frames_sent']} | {r['frames_per_second']:,.0f} | {lat['p50_us']:.0f} "
+        f"| {lat['p90_us']:.0f} | {lat['p99_us']:.0f} | {lat['p999_us']:.0f} | {server_side} "
+        f"| {stall['p99_us']:.0f} / {stall['max_us']:.0f} "
         f"| {r['setup']['seconds']:.2f} | {r['setup']['per_call']['p50_us'] / 1000:.2f} "
         f"| {kib('per_episode_open_bytes')} | {kib('per_episode_bytes')} | {r['load_average_before']} |"
     )
@@ -107,9 +116,10 @@ def mean_throughput(reports: list[dict], target: str, episodes: int) -> float | 
 
 
 HEADER = (
-    "| server | E | rate | window | frames/ep | frames | frames/s | p50 µs | p90 µs | p99 µs | p99.9 µs "
-    "| machine stall p99 / max µs | setup s | open p50 ms | KiB/ep open | KiB/ep streamed | load avg before |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    "| server | E | rate | window | batch | frames/ep | frames | frames/s | p50 µs | p90 µs | p99 µs | p99.9 µs "
+    "| server-side p50 / p99 µs | machine stall p99 / max µs | setup s | open p50 ms | KiB/ep open "
+    "| KiB/ep streamed | load avg before |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -122,6 +132,14 @@ def main() -> int:
     parser.add_argument("--client-threads", type=int, default=1)
     parser.add_argument("--server-duration", default="60s")
     parser.add_argument("--peer-duration", default="30s")
+    parser.add_argument(
+        "--batch",
+        type=int,
+        default=0,
+        metavar="B",
+        help="step the episodes B at a time on StepBatch streams, as vectorised actors do, on both servers "
+        "(t2reward-load --batch; lock-step, so --window stays 1); 0: one StreamFrames stream per episode",
+    )
     parser.add_argument("--skip-build", action="store_true")
     parser.add_argument("--no-peer", action="store_true", help="measure the t2reward server only")
     parser.add_argument(
@@ -133,6 +151,10 @@ def main() -> int:
     parser.add_argument("--out", type=Path, default=REPO / "target" / "load-results.md")
     parser.add_argument("--json-out", type=Path, default=REPO / "target" / "load-results.jsonl")
     args = parser.parse_args()
+    if args.batch < 0:
+        parser.error("--batch must be >= 0")
+    if args.batch and args.window != 1:
+        parser.error("--batch steps in lock-step: leave --window at 1")
 
     if not args.skip_build:
         subprocess.run(
@@ -144,11 +166,16 @@ def main() -> int:
     logs.mkdir(parents=True, exist_ok=True)
     common = ["--connections", str(args.connections), "--client-threads", str(args.client_threads)]
     common += ["--motion", args.motion]
+    if args.batch:
+        common += ["--batch", str(args.batch)]
     reports = []
     for episodes in args.episodes:
         for rep in range(args.repeat):
             runs = [("max", [])]
-            if episodes == HALF_TARGET_EPISODES:
+            if episodes == HALF_TARGET_EPISODES and args.batch:
+                # Vector steps in lock-step: half the target rate, spread over the actors.
+                runs.append(("half", ["--rate", str(HALF_TARGET_RATE)]))
+            elif episodes == HALF_TARGET_EPISODES:
                 # Half the target rate, and the most with four rewards in flight per
                 # episode; both with a window of 4 so that lock-step does not throttle.
                 runs.append(("half", ["--rate", str(HALF_TARGET_RATE), "--window", "4"]))
@@ -159,7 +186,7 @@ def main() -> int:
                     window = [] if "--window" in extra else ["--window", str(args.window)]
                     flags = ["--episodes", str(episodes), "--frames-per-episode",
                              str(SERVER_FRAMES.get(episodes, 200)), "--duration", args.server_duration,
-                             *common, *window, *extra]  # fmt: skip
+                             "--metrics-addr", server.metrics_addr, *common, *window, *extra]  # fmt: skip
                     reports.append(run_load(server, "t2reward", flags))
                 finally:
                     server.stop()
@@ -182,7 +209,9 @@ def main() -> int:
         HEADER,
         *(row(r) for r in reports),
         "",
-        "Throughput ratio (t2reward / numpy peer, max rate, window 1, same E, mean over repetitions):",
+        "Throughput ratio (t2reward / numpy peer, max rate, window 1, "
+        + (f"batches of {args.batch}, " if args.batch else "")
+        + "same E, mean over repetitions):",
     ]
     for episodes in args.episodes:
         ours = mean_throughput(reports, "t2reward", episodes)

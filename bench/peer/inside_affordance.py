@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 # A rectangle (x1, y1, x2, y2) in pixels, closed.
 Rect = tuple[float, float, float, float]
 
@@ -114,3 +116,60 @@ class InsideAffordance:
         if not (math.isfinite(d0) and math.isfinite(d1)):
             return None
         return d0, d1
+
+
+def _inset_many(lo: np.ndarray, hi: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    a, b = lo + d, hi - d
+    crossed = a > b
+    if crossed.any():
+        mid = 0.5 * (lo + hi)
+        a, b = np.where(crossed, mid, a), np.where(crossed, mid, b)
+    return a, b
+
+
+def inside_distances(
+    targets: np.ndarray, references: np.ndarray, width, height, inv_diagonal
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``InsideAffordance.distances`` for M subgoals at once: ``targets`` and
+    ``references`` are M x 4 boxes (x1, y1, x2, y2), ``width``, ``height`` and
+    ``inv_diagonal`` (``1 / hypot(width, height)``) scalars or one per row. Returns
+    ``(d0, d1, valid)``; where ``valid`` is False the program has no value (the scalar
+    function's ``None``) and ``d0``, ``d1`` mean nothing. Every distance is computed with
+    the scalar function's operations in its order, so the values agree exactly."""
+    rx1, ry1, rx2, ry2 = references.T
+    # satisfied = shrink(reference, 0.2 w, 0.2 h)
+    sx1, sx2 = _inset_many(rx1, rx2, 0.2 * (rx2 - rx1))
+    sy1, sy2 = _inset_many(ry1, ry2, 0.2 * (ry2 - ry1))
+    cx = 0.5 * (targets[:, 0] + targets[:, 2])
+    cy = 0.5 * (targets[:, 1] + targets[:, 3])
+    zero = np.zeros_like(cx)
+    width = np.broadcast_to(np.asarray(width, dtype=np.float64), cx.shape)
+    height = np.broadcast_to(np.asarray(height, dtype=np.float64), cx.shape)
+
+    # unsatisfied = subtract(workspace, satisfied): the whole workspace when the two do
+    # not overlap with an area, else up to four slabs around the satisfied region (left
+    # and right of full height, top and bottom over the shared x-range).
+    mx1, mx2 = np.maximum(zero, sx1), np.minimum(width, sx2)
+    my1, my2 = np.maximum(zero, sy1), np.minimum(height, sy2)
+    apart = (width < sx1) | (zero > sx2) | (height < sy1) | (zero > sy2)
+    cut = ~(apart | (mx1 >= mx2) | (my1 >= my2))
+    # Rows: the workspace, the four slabs, the satisfied region.
+    x1 = np.stack((zero, zero, mx2, mx1, mx1, sx1))
+    x2 = np.stack((width, np.minimum(width, sx1), width, mx2, mx2, sx2))
+    y1 = np.stack((zero, zero, zero, zero, my2, sy1))
+    y2 = np.stack((height, height, height, np.minimum(height, sy1), height, sy2))
+    # The right slab starts at max(0, x2) = mx2 unless it is empty; the bottom slab at
+    # max(0, y2) = my2 likewise (where it is used, the satisfied region is inside).
+    x1[2] = np.maximum(zero, sx2)
+    y1[4] = np.maximum(zero, sy2)
+    present = np.stack((~cut, cut & (zero < sx1), cut & (width > sx2), cut & (zero < sy1), cut & (height > sy2)))
+    dx = np.maximum(np.maximum(x1 - cx, cx - x2), 0.0)
+    dy = np.maximum(np.maximum(y1 - cy, cy - y2), 0.0)
+    squared = dx * dx + dy * dy
+    best = np.where(present, squared[:5], np.inf).min(axis=0)
+    inv_diagonal = np.asarray(inv_diagonal, dtype=np.float64)
+    with np.errstate(invalid="ignore", over="ignore"):
+        d0 = np.sqrt(best) * inv_diagonal
+        d1 = np.sqrt(squared[5]) * inv_diagonal
+    valid = present.any(axis=0) & np.isfinite(d0) & np.isfinite(d1)
+    return d0, d1, valid

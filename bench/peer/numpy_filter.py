@@ -23,6 +23,13 @@ Per frame (``SubgoalFilter.update``), in the paper's order:
 ``abs``). Randomness comes from numpy's PCG64 seeded per filter, so a run is
 reproducible, though not bit-identical to the Rust filter (another generator and
 ``float64`` particle states where the crate stores ``float32``).
+
+``step_many`` steps many trackers one frame each in one pass, as a server of vectorised
+actors would: the particles of every tracker with the same K and N stacked into one
+G x K x N array, each step above one numpy call over the stack. Each tracker keeps its
+own generator and draws from it what ``SubgoalFilter.update`` draws, in the same
+order, so a tracker stepped in a batch follows the same trajectory as one stepped
+alone (to the last bits of a matrix product).
 """
 
 from __future__ import annotations
@@ -284,3 +291,174 @@ class EpisodeTracker:
             delta=delta,
             done=self.done(),
         )
+
+
+def step_many(
+    trackers: list[EpisodeTracker],
+    d0: np.ndarray,
+    d1: np.ndarray,
+    observed: np.ndarray,
+    decision_flags: list[bool],
+) -> list[Decision | None]:
+    """One frame for each of ``trackers`` (distinct ones): ``EpisodeTracker.step`` for
+    each, vectorised over the trackers. ``d0``, ``d1`` and ``observed`` hold every
+    tracker's subgoals one after the other (tracker 0's N_0 values, then tracker 1's,
+    ...); where ``observed`` is False the distances are ignored. Returns each tracker's
+    decision or None, in order."""
+    sizes = [t.filter.subgoals for t in trackers]
+    groups: dict[tuple[int, int], list[int]] = {}
+    for i, t in enumerate(trackers):
+        groups.setdefault((t.config.particles, sizes[i]), []).append(i)
+    if len(groups) == 1:
+        ((_, n),) = groups
+        shape = (len(trackers), n)
+        return _step_group(trackers, d0.reshape(shape), d1.reshape(shape), observed.reshape(shape), decision_flags)
+    out: list[Decision | None] = [None] * len(trackers)
+    starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    for (_, n), members in groups.items():
+        rows = (starts[members][:, None] + np.arange(n)).ravel()
+        shape = (len(members), n)
+        decisions = _step_group(
+            [trackers[i] for i in members],
+            d0[rows].reshape(shape),
+            d1[rows].reshape(shape),
+            observed[rows].reshape(shape),
+            [decision_flags[i] for i in members],
+        )
+        for i, decision in zip(members, decisions):
+            out[i] = decision
+    return out
+
+
+def _step_group(
+    trackers: list[EpisodeTracker], d0: np.ndarray, d1: np.ndarray, observed: np.ndarray, flags: list[bool]
+) -> list[Decision | None]:
+    """``step_many`` for trackers of one K and N: d0, d1, observed are G x N."""
+    filters = [t.filter for t in trackers]
+    configs = [t.config for t in trackers]
+    g, n = observed.shape
+    h_hat = _update_group(filters, configs, d0, d1, observed)
+
+    unobserved = (n - np.count_nonzero(observed, axis=1)).tolist()
+    decide = []
+    for i, t in enumerate(trackers):
+        t.frames += 1
+        t.unobserved += unobserved[i]
+        t._since_decision += 1
+        interval = configs[i].decision_interval
+        if flags[i] or (interval > 0 and t._since_decision >= interval):
+            decide.append(i)
+    out: list[Decision | None] = [None] * g
+    if not decide:
+        return out
+    rows = decide if len(decide) < g else slice(None)
+    chosen = [trackers[i] for i in decide]
+    now = h_hat[rows]
+    delta = now - np.stack([t.baseline for t in chosen])
+    abs_rows = [j for j, t in enumerate(chosen) if t.config.reward_mode == "abs"]
+    terms = delta
+    if abs_rows:
+        terms = delta.copy()
+        terms[abs_rows] = np.abs(delta[abs_rows])
+    rewards = np.einsum("gn,gn->g", np.stack([t.reward_weights for t in chosen]), terms).tolist()
+    thresholds = np.array([t.config.completion_threshold for t in chosen])
+    done = np.all(now > thresholds[:, None], axis=1).tolist()
+    baselines = now.copy()
+    for j, (i, t) in enumerate(zip(decide, chosen)):
+        t._since_decision = 0
+        t.baseline = baselines[j]
+        t.decisions += 1
+        t.total_reward += rewards[j]
+        out[i] = Decision(
+            frame=t.frames, number=t.decisions, reward=rewards[j], h_hat=now[j], delta=delta[j], done=done[j]
+        )
+    return out
+
+
+def _update_group(
+    filters: list[SubgoalFilter], configs: list[FilterConfig], d0: np.ndarray, d1: np.ndarray, observed: np.ndarray
+) -> np.ndarray:
+    """``SubgoalFilter.update`` for G filters of one K and N at once; returns the G x N
+    ``h_hat``. Each filter's generator gives what its own update would draw: the motion
+    noise of its moving subgoals (K x moving, row-major), then the resampling point."""
+    g, n = observed.shape
+    k = configs[0].particles
+    current = np.stack([f.current for f in filters])
+    previous = np.stack([f.previous for f in filters])
+    propagate_all = np.array([c.unobserved_motion == "propagate" for c in configs])
+    moving = observed | propagate_all[:, None]
+    every_moving = bool(moving.all())
+
+    # Motion: N(0, beta^2) noise drawn per filter (normal(0, beta) is beta times a
+    # standard normal), constant velocity, clipped to [0, 1].
+    noise = np.zeros((g, k, n))
+    moving_counts = np.count_nonzero(moving, axis=1).tolist()
+    for i, f in enumerate(filters):
+        m = moving_counts[i]
+        if m == n:
+            f.rng.standard_normal(out=noise[i])
+        elif m:
+            noise[i][:, moving[i]] = f.rng.standard_normal((k, m))
+    noise *= np.array([c.beta for c in configs])[:, None, None]
+    alpha = np.array([c.alpha for c in configs])[:, None, None]
+    moved = current + alpha * (current - previous)
+    moved += noise
+    np.clip(moved, 0.0, 1.0, out=moved)
+    if every_moving:
+        previous, current = current, moved
+    else:
+        mask = moving[:, None, :]
+        previous = np.where(mask, current, previous)
+        current = np.where(mask, moved, current)
+
+    # Likelihood: one factor per observed subgoal (a factor of 1 for the others).
+    epsilon = np.array([c.epsilon for c in configs])[:, None]
+    factors = current * (d0 - d1)[:, None, :]
+    factors += (d1 + epsilon)[:, None, :]
+    if not observed.all():
+        factors = np.where(observed[:, None, :], factors, 1.0)
+    # np.prod over the short last axis, column by column (the same products in the same
+    # order, several times faster than a reduction over an axis of a few elements).
+    weights = factors[:, :, 0].copy()
+    for i in range(1, n):
+        weights *= factors[:, :, i]
+
+    # Normalisation; improper rows become uniform and count as degenerate.
+    total = weights.sum(axis=1)
+    proper = np.isfinite(total) & (total > 0.0) & np.all(weights >= 0.0, axis=1)
+    if proper.all():
+        weights *= (1.0 / total)[:, None]
+    else:
+        weights[proper] *= (1.0 / total[proper])[:, None]
+        weights[~proper] = 1.0 / k
+        for i in np.flatnonzero(~proper).tolist():
+            filters[i].degenerate_weights += 1
+
+    h_hat = np.clip(np.matmul(weights[:, None, :], current)[:, 0, :], 0.0, 1.0)
+
+    # Systematic resampling (``systematic_indices`` row by row); equal weights keep
+    # every particle once.
+    u = np.array([f.rng.random() for f in filters])
+    total = weights.sum(axis=1)
+    cumulative = np.cumsum(weights[:, :-1], axis=1) * (1.0 / total)[:, None]
+    below = np.clip(np.ceil(k * cumulative - u[:, None]), 0, k).astype(np.intp)
+    below[cumulative >= 1.0] = k
+    below += (k + 1) * np.arange(g)[:, None]
+    counts = np.bincount(below.ravel(), minlength=g * (k + 1)).reshape(g, k + 1)
+    counts[:, k] += 1
+    indices = np.cumsum(counts[:, :k], axis=1)
+    keep = ~(np.isfinite(total) & (total > 0.0)) | np.all(weights == weights[:, :1], axis=1)
+    if keep.any():
+        indices[keep] = np.arange(k)
+    # Rows of the stack flattened to G K particles: particle k of filter i is row i K + k.
+    indices += k * np.arange(g)[:, None]
+    rows = indices.ravel()
+    current = np.take(current.reshape(g * k, n), rows, axis=0).reshape(g, k, n)
+    previous = np.take(previous.reshape(g * k, n), rows, axis=0).reshape(g, k, n)
+
+    for i, f in enumerate(filters):
+        f.current = current[i]
+        f.previous = previous[i]
+        f.weights = weights[i]
+        f.h_hat = h_hat[i]
+    return h_hat

@@ -1,7 +1,8 @@
 """The numpy filter of bench/peer behaves as the crate's filter is specified to: the
 same resampling edge cases as the crate's unit tests, the paper's motion and
 likelihood, hold for unobserved subgoals, and the crate's whole-episode behaviour
-tests (crates/filter/tests/it/behaviour.rs) with their thresholds."""
+tests (crates/filter/tests/it/behaviour.rs) with their thresholds; and trackers stepped
+together (``step_many``, the batch path) follow the trajectories they follow alone."""
 
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from bench.peer.numpy_filter import (
     normalize_weights,
     product_likelihood,
     propagate,
+    step_many,
     systematic_indices,
 )
 
@@ -189,3 +191,55 @@ def test_decisions_at_flags_and_every_interval_with_signed_and_abs_rewards():
         paper.step(undo, False)
     assert signed.step(undo, True).reward < -0.5
     assert paper.step(undo, True).reward > 0.5
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+def test_trackers_stepped_together_follow_their_trajectories_alone():
+    def trackers():
+        # Two particle counts, two subgoal counts, hold and propagate, both reward
+        # modes and a decision interval: several groups in one call.
+        return [
+            EpisodeTracker(
+                FilterConfig(
+                    particles=(50, 100)[i % 2],
+                    seed=i,
+                    alpha=0.5 + 0.02 * i,
+                    unobserved_motion="propagate" if i % 3 == 0 else "hold",
+                    reward_mode="abs" if i % 4 == 1 else "signed",
+                    decision_interval=3 if i % 5 == 0 else 0,
+                ),
+                [j % 2 == 1 for j in range((2, 4)[i % 3 == 1])],
+            )
+            for i in range(12)
+        ]
+
+    alone, together = trackers(), trackers()
+    rng = np.random.default_rng(0)
+    for frame in range(60):
+        d0s, d1s, seen, flags = [], [], [], []
+        for t in alone:
+            n = t.filter.subgoals
+            d0, d1 = rng.uniform(0.0, 0.5, n), rng.uniform(0.0, 0.5, n)
+            if frame == 20:
+                # Every weight overflows: degenerate, uniform.
+                d0[:] = d1[:] = np.finfo(float).max
+            d0s.append(d0)
+            d1s.append(d1)
+            seen.append(rng.random(n) < 0.8)
+            flags.append(bool(rng.random() < 0.5))
+        decisions = step_many(together, np.concatenate(d0s), np.concatenate(d1s), np.concatenate(seen), flags)
+        for t, u, d0, d1, observed, flag, batched in zip(alone, together, d0s, d1s, seen, flags, decisions):
+            obs = Observation(len(observed))
+            obs.d0[:], obs.d1[:], obs.observed[:] = d0, d1, observed
+            single = t.step(obs, flag)
+            np.testing.assert_array_equal(u.filter.current, t.filter.current)
+            np.testing.assert_array_equal(u.filter.previous, t.filter.previous)
+            np.testing.assert_array_equal(u.filter.weights, t.filter.weights)
+            np.testing.assert_allclose(u.h_hat, t.h_hat, rtol=0, atol=1e-12)
+            counts = (u.frames, u.decisions, u.unobserved, u.filter.degenerate_weights)
+            assert counts == (t.frames, t.decisions, t.unobserved, t.filter.degenerate_weights)
+            assert (batched is None) == (single is None)
+            if single is not None:
+                assert (batched.frame, batched.number, batched.done) == (single.frame, single.number, single.done)
+                assert batched.reward == pytest.approx(single.reward, abs=1e-12)
+    assert all(t.filter.degenerate_weights == 1 for t in together)
