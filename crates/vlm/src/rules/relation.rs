@@ -22,6 +22,10 @@ pub enum Relation {
     Behind { target: String, reference: String },
     /// The target (a drawer) has moved away from where it started.
     Opened { target: String },
+    /// The target (a drawer that starts open) has moved away from where it started:
+    /// boxes show a change of place, not which way, so closing is *opened*'s geometry
+    /// for an object that starts open.
+    Closed { target: String },
 }
 
 /// Shrink margin of *inside*, as a fraction of the reference's size per side.
@@ -47,6 +51,9 @@ impl Relation {
         let has = |w: &str| words.iter().any(|word| word == w);
         let target = target.to_owned();
         let Some(reference) = references.first().cloned() else {
+            if has("closed") || has("close") || has("shut") {
+                return Some(Relation::Closed { target });
+            }
             return (has("open") || has("opened")).then_some(Relation::Opened { target });
         };
         if has("next") || has("beside") {
@@ -78,7 +85,8 @@ impl Relation {
             | Relation::NextTo { target, .. }
             | Relation::InFrontOf { target, .. }
             | Relation::Behind { target, .. }
-            | Relation::Opened { target } => target,
+            | Relation::Opened { target }
+            | Relation::Closed { target } => target,
         }
     }
 
@@ -92,7 +100,7 @@ impl Relation {
             | Relation::NextTo { reference, .. }
             | Relation::InFrontOf { reference, .. }
             | Relation::Behind { reference, .. } => vec![reference.clone()],
-            Relation::Opened { .. } => Vec::new(),
+            Relation::Opened { .. } | Relation::Closed { .. } => Vec::new(),
         }
     }
 
@@ -121,6 +129,7 @@ impl Relation {
                 format!("The {target} is behind the {reference}.")
             }
             Relation::Opened { target } => format!("The {target} is open."),
+            Relation::Closed { target } => format!("The {target} is closed."),
         }
     }
 
@@ -145,7 +154,7 @@ impl Relation {
                 format!("r = boxes[{}]", literal(reference)),
                 "rect(r.x1, r.y1 - 1.75 * r.height, r.x2, r.y1 - 0.25 * r.height)".to_owned(),
             ),
-            Relation::Opened { target } => {
+            Relation::Opened { target } | Relation::Closed { target } => {
                 let setup = format!("d = initial[{}]", literal(target));
                 let still = format!(
                     "expand(d.center, max({f} * d.width, {px}), max({f} * d.height, {px}))",
@@ -251,6 +260,10 @@ mod tests {
             of("The drawer is opened", &[]),
             Some(Relation::Opened { .. })
         ));
+        assert!(matches!(
+            of("The drawer is closed", &[]),
+            Some(Relation::Closed { .. })
+        ));
         assert_eq!(of("The red cube is near the red bowl", &bowl), None);
     }
 
@@ -269,6 +282,11 @@ mod tests {
         assert_eq!(o.sentence(), "The drawer is open.");
         assert!(o.references().is_empty());
         assert!(o.program().contains("initial[\"drawer\"]"));
+        let c = Relation::Closed {
+            target: "drawer".into(),
+        };
+        assert_eq!(c.sentence(), "The drawer is closed.");
+        assert_eq!(c.program(), o.program(), "a change of place either way");
     }
 
     #[test]

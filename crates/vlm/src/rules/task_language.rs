@@ -8,7 +8,8 @@
 //! - `line up the cubes from left to right in the order A, B, C` (or right to left);
 //! - `put|place|move X [and Y ...] in|into|inside|on|onto|on top of Z`;
 //! - `[put|place|move] X [to the|on the] left of Y`, and `right of`;
-//! - `open the X`.
+//! - `open the X`, `close the X` (or `shut`: X starts open and moves away from where it
+//!   started, *opened*'s geometry).
 //!
 //! Clauses are separated by `;`, `.`, `, then`, `then`, or an `and` (or a comma) before
 //! a verb; a preamble up to a colon ("Task: ...") is skipped. Objects are matched to the
@@ -47,7 +48,7 @@ pub const FORMS: &str = "\"place the cubes from the T into the matching colored 
 \"stack the cubes in the order A, B, C\", \"stack A on B\", \
 \"line up the cubes from left to right in the order A, B, C\", \
 \"put|place|move X [and Y | each X | every X | all Xs] in|into|inside|on|onto|on top of|\
-next to|beside|left of|right of|in front of|behind|above|below Z\", \"open the X\"; \
+next to|beside|left of|right of|in front of|behind|above|below Z\", \"open the X\", \"close the X\"; \
 clauses joined by \"then\", \";\" or \"and\" before a verb";
 
 /// The relations a task asks for, over `labels` (the scene's object labels).
@@ -192,6 +193,14 @@ impl<'a> Scene<'a> {
         }
         if let Some(rest) = clause.strip_prefix("open ") {
             return Ok(vec![Relation::Opened {
+                target: self.resolve(rest, None)?,
+            }]);
+        }
+        if let Some(rest) = clause
+            .strip_prefix("close ")
+            .or_else(|| clause.strip_prefix("shut "))
+        {
+            return Ok(vec![Relation::Closed {
                 target: self.resolve(rest, None)?,
             }]);
         }
@@ -473,12 +482,14 @@ fn has_relation(part: &str) -> bool {
     ]
     .iter()
     .any(|marker| part.contains(marker))
-        || part.trim_start().starts_with("open ")
+        || ["open ", "close ", "shut "]
+            .iter()
+            .any(|verb| part.trim_start().starts_with(verb))
 }
 
 /// Verbs that begin a clause.
 const CLAUSE_VERBS: &[&str] = &[
-    "put", "place", "move", "set", "drop", "stack", "open", "line up", "arrange",
+    "put", "place", "move", "set", "drop", "stack", "open", "close", "shut", "line up", "arrange",
 ];
 
 fn strip_verb(text: &str) -> &str {

@@ -78,6 +78,14 @@ const PHRASINGS: &[(&str, &[&str])] = &[
     ),
     ("Open the drawer", &["The drawer is open."]),
     ("Please open the drawer.", &["The drawer is open."]),
+    ("Close the drawer", &["The drawer is closed."]),
+    (
+        "Put the red cube in the drawer and shut the drawer",
+        &[
+            "The red cube is inside the drawer.",
+            "The drawer is closed.",
+        ],
+    ),
     (
         "Put the red cube and the blue cube on the gray tray",
         &[
