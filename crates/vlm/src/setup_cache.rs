@@ -1,7 +1,10 @@
 //! The setup cache: the subgoals and affordance sources planned for a (task, object
 //! set, model, prompt version) are reused by later episodes, which then pay only for
-//! object detection and the initial-status VQA. Bounded (moka, least recently used
-//! evicted); the server recompiles the sources per episode against its image size.
+//! object detection and the initial-status VQA. Each stage's answer is also kept as
+//! soon as that stage succeeds (the object list by first image, the subgoals by task
+//! and objects), so a setup that fails at a later stage is retried from there.
+//! Bounded (moka, least recently used evicted); the server recompiles the sources per
+//! episode against its image size.
 
 use std::collections::BTreeSet;
 use std::sync::Arc;
@@ -85,6 +88,9 @@ pub struct SetupCache {
     /// The objects stage's answers: a repeat episode of a scene skips its caption and
     /// object list too.
     objects: moka::future::Cache<ObjectsKey, Arc<Vec<String>>>,
+    /// The subgoals stage's answers, kept as soon as the stage succeeds: a setup that
+    /// fails later (its affordances, a deadline) is retried without asking again.
+    subgoals: moka::future::Cache<SetupCacheKey, Arc<Vec<SubgoalSpec>>>,
     hits: AtomicU64,
     misses: AtomicU64,
 }
@@ -95,6 +101,7 @@ impl SetupCache {
         Self {
             plans: moka::future::Cache::new(capacity),
             objects: moka::future::Cache::new(capacity),
+            subgoals: moka::future::Cache::new(capacity),
             hits: AtomicU64::new(0),
             misses: AtomicU64::new(0),
         }
@@ -126,6 +133,16 @@ impl SetupCache {
     /// Stores the object list for `key`.
     pub async fn insert_objects(&self, key: ObjectsKey, objects: Vec<String>) {
         self.objects.insert(key, Arc::new(objects)).await;
+    }
+
+    /// The subgoals stage's answer for `key`, if one was stored.
+    pub async fn subgoals(&self, key: &SetupCacheKey) -> Option<Arc<Vec<SubgoalSpec>>> {
+        self.subgoals.get(key).await
+    }
+
+    /// Stores the subgoals stage's answer for `key`.
+    pub async fn insert_subgoals(&self, key: SetupCacheKey, subgoals: Vec<SubgoalSpec>) {
+        self.subgoals.insert(key, Arc::new(subgoals)).await;
     }
 
     /// Hits and misses so far.

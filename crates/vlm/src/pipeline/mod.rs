@@ -21,7 +21,7 @@ use t2reward_affordance::LabelTable;
 use tokio::time::Instant;
 
 use crate::error::SetupError;
-use crate::plan::{Plan, PlanOverrides, Subgoal, assemble};
+use crate::plan::{Plan, PlanOverrides, Subgoal, SubgoalSpec, assemble};
 use crate::plan_check;
 use crate::planner::{SetupOutcome, SetupRequest};
 use crate::report::{SetupReport, StageSource};
@@ -110,6 +110,23 @@ impl<S: PlanStages> SetupPipeline<S> {
             .await
     }
 
+    /// The subgoals an earlier setup of `task` over `objects` got, even if it failed
+    /// after them.
+    async fn kept_subgoals(&self, task: &str, objects: &[String]) -> Option<Arc<Vec<SubgoalSpec>>> {
+        let cache = self.cache.as_ref()?;
+        cache
+            .plans
+            .subgoals(&cache.key(task, objects, self.stages.model()))
+            .await
+    }
+
+    async fn keep_subgoals(&self, task: &str, objects: &[String], subgoals: &[SubgoalSpec]) {
+        if let Some(cache) = &self.cache {
+            let key = cache.key(task, objects, self.stages.model());
+            cache.plans.insert_subgoals(key, subgoals.to_vec()).await;
+        }
+    }
+
     async fn remember(&self, task: &str, objects: &[String], plan: CachedPlan) {
         if let Some(cache) = &self.cache {
             let key = cache.key(task, objects, self.stages.model());
@@ -177,12 +194,17 @@ impl<S: PlanStages> SetupPipeline<S> {
             plan_check::check_subgoal_overrides(&overrides.subgoals, &objects)?;
             let draft = DraftSubgoals::specs(overrides.subgoals.clone());
             (draft, StageSource::Override)
+        } else if let Some(kept) = self.kept_subgoals(&request.task, &objects).await {
+            (
+                DraftSubgoals::specs(kept.as_ref().clone()),
+                StageSource::Cache,
+            )
         } else {
             let subgoals = self.stages.subgoals(&run, &input, &objects);
-            (
-                within(deadline, Stage::Subgoals, subgoals).await?,
-                S::SOURCE,
-            )
+            let draft = within(deadline, Stage::Subgoals, subgoals).await?;
+            self.keep_subgoals(&request.task, &objects, &draft.specs)
+                .await;
+            (draft, S::SOURCE)
         };
         report.push(run.finish(source, &mut warnings));
         check_lengths(overrides, draft.specs.len())?;

@@ -56,3 +56,37 @@ async fn cache_hit_skips_subgoal_and_affordance_stages() {
     assert!(!third.report.cache_hit);
     assert_eq!(vlm.count(FakeStage::Subgoals), 2);
 }
+
+#[tokio::test]
+async fn a_failed_setup_keeps_the_stages_that_succeeded_for_its_retry() {
+    // The affordance stage fails: no repairs, and relations the rules planner cannot
+    // stand in for.
+    let (vlm, planner) = common::fake_vlm_planner_with(|c| c.repair_attempts = 0).await;
+    vlm.script(|s| {
+        s.broken_satisfied = true;
+        s.subgoals = scene::SUBGOALS
+            .iter()
+            .map(|sentence| sentence.replace("inside", "near"))
+            .collect();
+    });
+    assert!(planner.plan(&scene::request()).await.is_err());
+    assert_eq!(vlm.count(FakeStage::Subgoals), 1);
+
+    // The retry asks again only for what failed and what depends on it.
+    let asked_before = vlm.calls().len();
+    let retried = planner.plan(&scene::request()).await.unwrap();
+    assert_eq!(vlm.count(FakeStage::Subgoals), 1, "the subgoals were kept");
+    let stages = common::stages(&retried.report);
+    assert_eq!(stages[0], (Stage::Objects, 0, StageSource::Cache));
+    assert_eq!(stages[1], (Stage::Subgoals, 0, StageSource::Cache));
+    assert_eq!(
+        stages[3].2,
+        StageSource::Vlm,
+        "the affordances are asked again"
+    );
+    assert!(!retried.report.cache_hit, "no whole plan was cached");
+    assert_eq!(
+        vlm.calls().len() - asked_before,
+        retried.report.queries as usize
+    );
+}
