@@ -69,6 +69,10 @@ pub use detection::Detection;
 /// The language reference in Markdown: what a program may say, with examples. The VLM
 /// prompt embeds it verbatim, and this crate's tests compile its examples.
 pub const LANGUAGE_REFERENCE: &str = include_str!("../language-reference.md");
+/// The reference in about a tenth of the words, for VLMs with small contexts
+/// (`language-reference-compact.md` in this crate): every built-in and rule, fewer
+/// explanations and examples.
+pub const LANGUAGE_REFERENCE_COMPACT: &str = include_str!("../language-reference-compact.md");
 pub use error::{CompileError, CompileErrorKind};
 pub use evaluation::{Evaluation, RegionPair};
 pub use geometry::{ImageSize, Point, Rect, RectCapExceeded, RectError, Region};

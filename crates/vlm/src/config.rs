@@ -36,6 +36,27 @@ pub enum VqaMode {
     Batched,
 }
 
+/// Which affordance language reference the affordance prompts show.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LanguageReference {
+    /// Every rule with its explanation and examples (about 3,000 tokens).
+    #[default]
+    Full,
+    /// Every built-in and rule in brief (about 400 tokens), for small contexts.
+    Compact,
+}
+
+impl LanguageReference {
+    /// The reference's text.
+    pub const fn text(self) -> &'static str {
+        match self {
+            Self::Full => t2reward_affordance::LANGUAGE_REFERENCE,
+            Self::Compact => t2reward_affordance::LANGUAGE_REFERENCE_COMPACT,
+        }
+    }
+}
+
 /// The name of the answer-length field in an OpenAI-style request.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -112,6 +133,9 @@ pub struct VlmConfig {
     pub answer_retries: u32,
     /// Directory of prompt templates overriding the built-in ones file by file.
     pub prompt_dir: Option<PathBuf>,
+    /// The affordance language reference the affordance prompts show: `full`
+    /// (default) or `compact`, for models with a context of 4k tokens or less.
+    pub language_reference: LanguageReference,
 }
 
 impl Default for VlmConfig {
@@ -133,6 +157,7 @@ impl Default for VlmConfig {
             record: false,
             cache_capacity: 1024,
             vqa_mode: VqaMode::PerSubgoal,
+            language_reference: LanguageReference::Full,
             repair_attempts: 2,
             answer_retries: 1,
             prompt_dir: None,

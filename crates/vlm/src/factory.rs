@@ -109,10 +109,11 @@ impl VlmConfig {
 
     /// The prompt templates: built in, overridden from `prompt_dir` when set.
     pub fn prompts(&self) -> Result<PromptSet, VlmConfigError> {
-        Ok(match &self.prompt_dir {
+        let prompts = match &self.prompt_dir {
             Some(dir) => PromptSet::with_overrides(dir)?,
             None => PromptSet::embedded()?,
-        })
+        };
+        Ok(prompts.with_language_reference(self.language_reference))
     }
 
     /// The planner this config names: the VLM pipeline over the backend, or the rules

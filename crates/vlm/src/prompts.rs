@@ -11,6 +11,7 @@ use std::sync::Arc;
 use minijinja::{Environment, UndefinedBehavior};
 use serde::Serialize;
 
+use crate::config::LanguageReference;
 use crate::error::SetupError;
 use crate::fingerprint::fingerprint;
 use crate::stage::Stage;
@@ -114,6 +115,9 @@ pub enum PromptError {
 #[derive(Debug, Clone)]
 pub struct PromptSet {
     env: Arc<Environment<'static>>,
+    /// What the version hashes: each template's name and text, then the reference.
+    parts: Arc<Vec<Vec<u8>>>,
+    reference: LanguageReference,
     version: Arc<str>,
 }
 
@@ -161,12 +165,34 @@ impl PromptSet {
                     message: err.to_string(),
                 })?;
         }
-        parts.push(AFFORDANCE_LANGUAGE_REFERENCE.as_bytes().to_vec());
-        let hash = fingerprint(parts.iter().map(Vec::as_slice));
+        let version = Self::version_of(&parts, LanguageReference::Full);
         Ok(Self {
             env: Arc::new(env),
-            version: hash[..16].into(),
+            parts: Arc::new(parts),
+            reference: LanguageReference::Full,
+            version,
         })
+    }
+
+    fn version_of(templates: &[Vec<u8>], reference: LanguageReference) -> Arc<str> {
+        let reference = [reference.text().as_bytes()];
+        let hash = fingerprint(templates.iter().map(Vec::as_slice).chain(reference));
+        hash[..16].into()
+    }
+
+    /// The same templates showing `reference` in the affordance prompts; the version
+    /// changes with it, so cached plans of one are not served to the other.
+    pub fn with_language_reference(self, reference: LanguageReference) -> Self {
+        Self {
+            version: Self::version_of(&self.parts, reference),
+            reference,
+            ..self
+        }
+    }
+
+    /// The affordance language reference the affordance prompts show.
+    pub fn language_reference(&self) -> &'static str {
+        self.reference.text()
     }
 
     /// The prompt version: 16 hex digits of the templates' hash.

@@ -55,6 +55,26 @@ fn every_builtin_is_documented_with_its_signature() {
 }
 
 #[test]
+fn the_compact_reference_names_every_builtin_and_its_example_compiles() {
+    let doc = t2reward_affordance::LANGUAGE_REFERENCE_COMPACT;
+    for sig in builtin_signatures() {
+        let call = sig.split(" ->").next().unwrap();
+        assert!(
+            doc.contains(&format!("`{call}`")),
+            "{call} is not in the compact reference"
+        );
+    }
+    let blocks = python_blocks(doc);
+    assert_eq!(blocks.len(), 1);
+    Fixture::demo().compile(&blocks[0], "red cube");
+    assert!(
+        doc.len() * 5 < reference().len(),
+        "compact: {} bytes",
+        doc.len()
+    );
+}
+
+#[test]
 fn documented_limits_are_the_defaults() {
     let doc = reference();
     let l = ProgramLimits::default();

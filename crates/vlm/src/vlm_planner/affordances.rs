@@ -14,7 +14,7 @@ use crate::error::{SetupError, quote};
 use crate::parse;
 use crate::pipeline::SubgoalInput;
 use crate::plan::SubgoalSpec;
-use crate::prompts::{AFFORDANCE_LANGUAGE_REFERENCE, Template};
+use crate::prompts::Template;
 use crate::query::PromptImage;
 use crate::stage_run::StageRun;
 
@@ -45,7 +45,7 @@ impl VlmStages {
         let system = self.prompts.render(
             run.stage,
             Template::AffordanceSystem,
-            context! { language_reference => AFFORDANCE_LANGUAGE_REFERENCE },
+            context! { language_reference => self.prompts.language_reference() },
         )?;
         try_join_all(
             at.specs

@@ -216,3 +216,43 @@ async fn stages_that_run_side_by_side_report_their_own_time() {
         "status {status} s, programs {programs} s"
     );
 }
+
+#[tokio::test]
+async fn the_compact_reference_fits_small_contexts_and_plans_the_same_scene() {
+    use t2reward_vlm::config::LanguageReference;
+    let (vlm, planner) = common::fake_vlm_planner_with(|c| {
+        c.language_reference = LanguageReference::Compact;
+    })
+    .await;
+    let outcome = planner.plan(&scene::request()).await.unwrap();
+    assert_eq!(outcome.plan.subgoals.len(), 3);
+    let calls = vlm.calls();
+    let satisfied = calls
+        .iter()
+        .find(|c| c.stage == FakeStage::Satisfied)
+        .unwrap();
+    assert!(
+        satisfied
+            .system
+            .contains(LanguageReference::Compact.text().trim())
+    );
+    assert!(
+        !satisfied
+            .system
+            .contains(LanguageReference::Full.text().trim())
+    );
+    // The affordance prompt with the compact reference, against the full one: a 4k
+    // context then has room for the answer's 1,024 tokens (4 bytes a token).
+    let full = LanguageReference::Full.text().len();
+    let prompt = satisfied.system.len() + satisfied.user.len();
+    assert!(
+        prompt + 4 * 1024 < 4 * 4096 && prompt + full > 4 * 4096 - 4 * 1024,
+        "{prompt}"
+    );
+    // Plans made with either reference are not served to the other from the cache.
+    let prompts = t2reward_vlm::prompts::PromptSet::embedded().unwrap();
+    let compact = prompts
+        .clone()
+        .with_language_reference(LanguageReference::Compact);
+    assert_ne!(prompts.version(), compact.version());
+}
