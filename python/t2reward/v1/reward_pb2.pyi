@@ -2,8 +2,7 @@ from google.protobuf.internal import containers as _containers
 from google.protobuf.internal import enum_type_wrapper as _enum_type_wrapper
 from google.protobuf import descriptor as _descriptor
 from google.protobuf import message as _message
-from collections.abc import Iterable as _Iterable, Mapping as _Mapping
-from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
+from typing import ClassVar as _ClassVar, Iterable as _Iterable, Mapping as _Mapping, Optional as _Optional, Union as _Union
 
 DESCRIPTOR: _descriptor.FileDescriptor
 
@@ -75,7 +74,7 @@ class Frame(_message.Message):
     index: int
     detections: _containers.RepeatedCompositeFieldContainer[Detection]
     decision: bool
-    def __init__(self, index: _Optional[int] = ..., detections: _Optional[_Iterable[_Union[Detection, _Mapping]]] = ..., decision: _Optional[bool] = ...) -> None: ...
+    def __init__(self, index: _Optional[int] = ..., detections: _Optional[_Iterable[_Union[Detection, _Mapping]]] = ..., decision: bool = ...) -> None: ...
 
 class FilterSettings(_message.Message):
     __slots__ = ("particles", "alpha", "beta", "seed", "decision_interval", "reward_mode", "subgoal_weights", "completion_threshold", "epsilon", "trace_length", "unobserved_motion", "motion", "likelihood", "switch_rate", "evidence_scale", "outlier_rate", "initial_status_error", "moving_switch_rate", "motion_threshold")
@@ -188,7 +187,7 @@ class Subgoal(_message.Message):
     references: _containers.RepeatedScalarFieldContainer[str]
     initially_satisfied: bool
     affordance: str
-    def __init__(self, text: _Optional[str] = ..., target: _Optional[str] = ..., references: _Optional[_Iterable[str]] = ..., initially_satisfied: _Optional[bool] = ..., affordance: _Optional[str] = ...) -> None: ...
+    def __init__(self, text: _Optional[str] = ..., target: _Optional[str] = ..., references: _Optional[_Iterable[str]] = ..., initially_satisfied: bool = ..., affordance: _Optional[str] = ...) -> None: ...
 
 class Plan(_message.Message):
     __slots__ = ("objects", "subgoals")
@@ -226,7 +225,7 @@ class SetupReport(_message.Message):
     backend: str
     model: str
     warnings: _containers.RepeatedScalarFieldContainer[str]
-    def __init__(self, stages: _Optional[_Iterable[_Union[StageReport, _Mapping]]] = ..., queries: _Optional[int] = ..., seconds: _Optional[float] = ..., cache_hit: _Optional[bool] = ..., backend: _Optional[str] = ..., model: _Optional[str] = ..., warnings: _Optional[_Iterable[str]] = ...) -> None: ...
+    def __init__(self, stages: _Optional[_Iterable[_Union[StageReport, _Mapping]]] = ..., queries: _Optional[int] = ..., seconds: _Optional[float] = ..., cache_hit: bool = ..., backend: _Optional[str] = ..., model: _Optional[str] = ..., warnings: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class OpenEpisodeResponse(_message.Message):
     __slots__ = ("episode_id", "plan", "setup", "filter", "image_size")
@@ -264,7 +263,7 @@ class RewardUpdate(_message.Message):
     delta: _containers.RepeatedScalarFieldContainer[float]
     done: bool
     decision: int
-    def __init__(self, frame_index: _Optional[int] = ..., reward: _Optional[float] = ..., h_hat: _Optional[_Iterable[float]] = ..., delta: _Optional[_Iterable[float]] = ..., done: _Optional[bool] = ..., decision: _Optional[int] = ...) -> None: ...
+    def __init__(self, frame_index: _Optional[int] = ..., reward: _Optional[float] = ..., h_hat: _Optional[_Iterable[float]] = ..., delta: _Optional[_Iterable[float]] = ..., done: bool = ..., decision: _Optional[int] = ...) -> None: ...
 
 class PushFramesRequest(_message.Message):
     __slots__ = ("episode_id", "frames")
@@ -366,7 +365,7 @@ class RecheckResponse(_message.Message):
     plan: Plan
     setup: SetupReport
     previous_subgoal: _containers.RepeatedScalarFieldContainer[int]
-    def __init__(self, changed: _Optional[bool] = ..., added_objects: _Optional[_Iterable[str]] = ..., plan: _Optional[_Union[Plan, _Mapping]] = ..., setup: _Optional[_Union[SetupReport, _Mapping]] = ..., previous_subgoal: _Optional[_Iterable[int]] = ...) -> None: ...
+    def __init__(self, changed: bool = ..., added_objects: _Optional[_Iterable[str]] = ..., plan: _Optional[_Union[Plan, _Mapping]] = ..., setup: _Optional[_Union[SetupReport, _Mapping]] = ..., previous_subgoal: _Optional[_Iterable[int]] = ...) -> None: ...
 
 class GetEpisodeRequest(_message.Message):
     __slots__ = ("episode_id", "include_trace")
@@ -374,7 +373,7 @@ class GetEpisodeRequest(_message.Message):
     INCLUDE_TRACE_FIELD_NUMBER: _ClassVar[int]
     episode_id: str
     include_trace: bool
-    def __init__(self, episode_id: _Optional[str] = ..., include_trace: _Optional[bool] = ...) -> None: ...
+    def __init__(self, episode_id: _Optional[str] = ..., include_trace: bool = ...) -> None: ...
 
 class EpisodeCounters(_message.Message):
     __slots__ = ("frames", "decisions", "degenerate_weights", "unobserved", "affordance_errors", "last_frame_index", "total_reward", "unknown_labels", "duplicate_labels")
@@ -443,7 +442,7 @@ class GetEpisodeResponse(_message.Message):
     age_seconds: float
     idle_seconds: float
     last_evidence: _containers.RepeatedCompositeFieldContainer[SubgoalEvidence]
-    def __init__(self, episode_id: _Optional[str] = ..., task: _Optional[str] = ..., plan: _Optional[_Union[Plan, _Mapping]] = ..., h_hat: _Optional[_Iterable[float]] = ..., counters: _Optional[_Union[EpisodeCounters, _Mapping]] = ..., trace: _Optional[_Iterable[_Union[TraceRow, _Mapping]]] = ..., trace_off: _Optional[bool] = ..., filter: _Optional[_Union[FilterSettings, _Mapping]] = ..., labels: _Optional[_Mapping[str, str]] = ..., image_size: _Optional[_Union[ImageSize, _Mapping]] = ..., age_seconds: _Optional[float] = ..., idle_seconds: _Optional[float] = ..., last_evidence: _Optional[_Iterable[_Union[SubgoalEvidence, _Mapping]]] = ...) -> None: ...
+    def __init__(self, episode_id: _Optional[str] = ..., task: _Optional[str] = ..., plan: _Optional[_Union[Plan, _Mapping]] = ..., h_hat: _Optional[_Iterable[float]] = ..., counters: _Optional[_Union[EpisodeCounters, _Mapping]] = ..., trace: _Optional[_Iterable[_Union[TraceRow, _Mapping]]] = ..., trace_off: bool = ..., filter: _Optional[_Union[FilterSettings, _Mapping]] = ..., labels: _Optional[_Mapping[str, str]] = ..., image_size: _Optional[_Union[ImageSize, _Mapping]] = ..., age_seconds: _Optional[float] = ..., idle_seconds: _Optional[float] = ..., last_evidence: _Optional[_Iterable[_Union[SubgoalEvidence, _Mapping]]] = ...) -> None: ...
 
 class SubgoalEvidence(_message.Message):
     __slots__ = ("observed", "d0", "d1")
@@ -453,7 +452,7 @@ class SubgoalEvidence(_message.Message):
     observed: bool
     d0: float
     d1: float
-    def __init__(self, observed: _Optional[bool] = ..., d0: _Optional[float] = ..., d1: _Optional[float] = ...) -> None: ...
+    def __init__(self, observed: bool = ..., d0: _Optional[float] = ..., d1: _Optional[float] = ...) -> None: ...
 
 class CloseEpisodeRequest(_message.Message):
     __slots__ = ("episode_id",)
@@ -477,7 +476,7 @@ class EpisodeSummary(_message.Message):
     done: bool
     counters: EpisodeCounters
     duration_seconds: float
-    def __init__(self, total_reward: _Optional[float] = ..., final_h_hat: _Optional[_Iterable[float]] = ..., frames: _Optional[int] = ..., decisions: _Optional[int] = ..., done: _Optional[bool] = ..., counters: _Optional[_Union[EpisodeCounters, _Mapping]] = ..., duration_seconds: _Optional[float] = ...) -> None: ...
+    def __init__(self, total_reward: _Optional[float] = ..., final_h_hat: _Optional[_Iterable[float]] = ..., frames: _Optional[int] = ..., decisions: _Optional[int] = ..., done: bool = ..., counters: _Optional[_Union[EpisodeCounters, _Mapping]] = ..., duration_seconds: _Optional[float] = ...) -> None: ...
 
 class CloseEpisodeResponse(_message.Message):
     __slots__ = ("summary",)
