@@ -36,16 +36,8 @@ pub async fn run(
             message = inbound.next() => message,
         };
         let received = Instant::now();
-        let request = match message {
-            None => return Ok(()),
-            Some(Ok(request)) => request,
-            Some(Err(status)) => {
-                if let Some(error) = status::request_decoding_error(&status) {
-                    return Err(error);
-                }
-                tracing::debug!(%status, "batch stream ended by the client");
-                return Ok(());
-            }
+        let Some(request) = status::stream_message(message)? else {
+            return Ok(());
         };
         let frames = request.frames.len();
         validate::count(

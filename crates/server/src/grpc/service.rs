@@ -564,18 +564,8 @@ async fn run_stream(
             message = inbound.next() => message,
         };
         let received = Instant::now();
-        let request = match message {
-            None => return Ok(()),
-            Some(Ok(request)) => request,
-            // A message that could not be decoded ends the stream with the client's
-            // error; anything else means the client went away, with nothing to answer.
-            Some(Err(status)) => {
-                if let Some(error) = status::request_decoding_error(&status) {
-                    return Err(error);
-                }
-                tracing::debug!(%status, "frame stream ended by the client");
-                return Ok(());
-            }
+        let Some(request) = status::stream_message(message)? else {
+            return Ok(());
         };
         let episode = match &entry {
             Some(open) => {

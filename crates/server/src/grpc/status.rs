@@ -84,6 +84,23 @@ pub fn request_decoding_error(status: &Status) -> Option<ServiceError> {
     }
 }
 
+/// What one read of a client stream gives a handler: the next request, `Ok(None)` once
+/// the client has ended the stream or gone away (nothing to answer), or the error a
+/// message that could not be decoded ends the stream with.
+pub fn stream_message<T>(message: Option<Result<T, Status>>) -> Result<Option<T>, ServiceError> {
+    match message {
+        None => Ok(None),
+        Some(Ok(request)) => Ok(Some(request)),
+        Some(Err(status)) => match request_decoding_error(&status) {
+            Some(error) => Err(error),
+            None => {
+                tracing::debug!(%status, "stream ended by the client");
+                Ok(None)
+            }
+        },
+    }
+}
+
 impl From<ServiceError> for Status {
     fn from(error: ServiceError) -> Self {
         let mut status = Status::new(code(&error), error.to_string());
