@@ -234,10 +234,25 @@ fn a_run_cut_short_resumes_after_its_last_complete_line() {
     assert_eq!(std::fs::read_to_string(&cut).unwrap(), whole);
 }
 
-/// A fresh directory for one test's files.
-fn tempdir(name: &str) -> std::path::PathBuf {
+/// A fresh directory for one test's files, removed when the test ends.
+struct TempDir(std::path::PathBuf);
+
+impl std::ops::Deref for TempDir {
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn tempdir(name: &str) -> TempDir {
     let dir = std::env::temp_dir().join(format!("t2reward-relabel-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    dir
+    TempDir(dir)
 }
