@@ -6,6 +6,10 @@ trajectories. A detection is stored as ``[label index, x1, y1, x2, y2]`` (pixels
 integers from the renderer's segmentation mask); a ground-truth row as a string of
 ``0``/``1``, one character per subgoal. Frame ``i`` of a trajectory belongs to step
 ``i // frames_per_step``; the last frame of each step is a decision frame.
+
+The scenes: the four pybullet tabletop scenes (``t2reward.envs.SCENES``) in both splits,
+and the MuJoCo kitchen (``KITCHEN``, ``t2reward.envs.kitchen``) in ``held-out`` only: it
+is never used to choose defaults (``scenes_for``, ``check_split``).
 """
 
 from __future__ import annotations
@@ -14,6 +18,8 @@ import gzip
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from t2reward.envs import SCENES
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 IMAGE_SIZE = (640, 480)
@@ -24,7 +30,33 @@ never overlap. Defaults are chosen on ``tuning`` alone; ``held-out`` is only rep
 TIMINGS = {"rest": 12, "no-rest": 0}
 """Each timing's resting frames after a step's 4 motion frames: ``rest`` shows every
 outcome for 12 frames before the decision, ``no-rest`` decides on the frame the motion
-ends."""
+ends. The kitchen has one frame per step, each a decision (as ``KitchenRewardWrapper``
+pays every step); there the timing is how many steps a scripted task's object rests
+after its motion before the next task starts: ``rest`` 12, ``no-rest`` none."""
+
+KITCHEN = "FrankaKitchen-v0"
+"""The MuJoCo kitchen (docs/kitchen.md), recorded by ``t2reward.envs.kitchen.record``."""
+TABLETOP_SCENES = tuple(SCENES)
+HELD_OUT_ONLY = (KITCHEN,)
+"""Scenes that are only reported: no file of theirs exists in ``tuning``, and nothing
+that chooses defaults (``tune.py``) may read them."""
+SPLIT_SCENES = {"tuning": TABLETOP_SCENES, "held-out": TABLETOP_SCENES + HELD_OUT_ONLY}
+ALL_SCENES = SPLIT_SCENES["held-out"]
+
+
+def scenes_for(split: str) -> tuple[str, ...]:
+    """The scenes of ``split``: the kitchen is in ``held-out`` only."""
+    if split not in SPLITS:
+        raise ValueError(f"unknown split {split!r}")
+    return SPLIT_SCENES[split]
+
+
+def check_split(scene: str, split: str) -> None:
+    """Raises unless ``scene`` belongs to ``split`` (the kitchen to ``held-out`` only)."""
+    if scene not in scenes_for(split):
+        only = " (a held-out scene: it is never used to choose defaults)" if scene in HELD_OUT_ONLY else ""
+        raise ValueError(f"{scene} is not a scene of the {split} split{only}")
+
 
 Box = tuple[str, float, float, float, float]
 """(label, x1, y1, x2, y2) in pixels."""
@@ -73,12 +105,29 @@ class SceneDataset:
         n = self.frames_per_step
         return [(i + 1) % n == 0 for i in range(len(trajectory.frames))]
 
+    @property
+    def change_window(self) -> int:
+        """Frames after a change of the truth in which a wrong estimate counts as
+        catching up (``scoring.classify_errors``): one step of the tabletop scenes
+        (motion and rest); for the kitchen, whose step is one frame, one scripted
+        task's motion and rest."""
+        if self.frames_per_step > 1:
+            return self.frames_per_step
+        g = self.generator
+        return max(1, int(g.get("motion_steps", 6)) + int(g.get("rest_steps", TIMINGS["rest"])))
+
 
 def split_dir(split: str = "tuning", timing: str = "rest", root: Path = DATA_DIR) -> Path:
     """Where one split and timing of every scene is kept."""
     if split not in SPLITS or timing not in TIMINGS:
         raise ValueError(f"unknown split {split!r} or timing {timing!r}")
     return root / split / timing
+
+
+def split_of(directory: Path) -> str | None:
+    """The split a ``split_dir`` directory belongs to (its parent's name), if any."""
+    name = Path(directory).parent.name
+    return name if name in SPLITS else None
 
 
 def path_for(scene: str, directory: Path | None = None) -> Path:
@@ -136,7 +185,12 @@ def save(dataset: SceneDataset, path: Path) -> None:
 
 def load(path: Path) -> SceneDataset:
     with gzip.open(path, "rt") as src:
-        document = json.load(src)
+        return from_document(json.load(src))
+
+
+def from_document(document: dict) -> SceneDataset:
+    """The dataset of a parsed file (what ``save`` writes, and the kitchen recorder's
+    ``dataset_document``)."""
     labels = document["labels"]
     return SceneDataset(
         scene=document["scene"],
@@ -164,6 +218,14 @@ def load(path: Path) -> SceneDataset:
 
 
 def load_scene(scene: str, directory: Path | None = None) -> SceneDataset:
+    """``scene``'s file in ``directory`` (default: tuning, rest). A held-out-only scene
+    is refused from a ``tuning`` directory, whatever is there."""
+    directory = directory or split_dir()
+    split = split_of(directory)
+    if split is not None:
+        check_split(scene, split)
+    elif scene in HELD_OUT_ONLY and "tuning" in Path(directory).parts:
+        raise ValueError(f"{scene} is a held-out scene: not read from {directory}")
     path = path_for(scene, directory)
     if not path.is_file():
         raise FileNotFoundError(f"no dataset at {path}: make it with `python -m bench.accuracy.generate`")

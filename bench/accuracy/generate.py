@@ -1,13 +1,20 @@
-"""Records the accuracy dataset from the pybullet scenes, deterministically.
+"""Records the accuracy dataset from the pybullet scenes and the MuJoCo kitchen,
+deterministically.
 
-    python -m bench.accuracy.generate                  # every split and timing into data/
+    python -m bench.accuracy.generate                  # every split, timing and scene into data/
     python -m bench.accuracy.generate --splits held-out --timings no-rest
     python -m bench.accuracy.generate --scenes MakeLine-v0 --out /tmp/data
+    python -m bench.accuracy.generate --splits held-out --scenes FrankaKitchen-v0 --trajectories 20 --expert 10
 
-Per scene: ``--expert`` trajectories of the scripted expert with random actions mixed
-in, then random-policy trajectories up to ``--trajectories``, each until the task is
-done or the scene's step limit, and one do/undo trajectory. The same arguments give
-byte-identical files.
+Per tabletop scene: ``--expert`` trajectories of the scripted expert with random
+actions mixed in, then random-policy trajectories up to ``--trajectories``, each until
+the task is done or the scene's step limit, and one do/undo trajectory. The kitchen
+(held-out split only) is recorded by ``t2reward.envs.kitchen.record``: ``--expert``
+scripted trajectories (its four default tasks in a random order, each object resting
+for the timing's rest frames after its motion), random arm motion up to
+``--trajectories``, and one do/undo trajectory; one frame per step, each a decision.
+The same arguments give byte-identical files (the kitchen's on one machine: its boxes
+come from the GL rasteriser).
 """
 
 from __future__ import annotations
@@ -22,7 +29,21 @@ from pathlib import Path
 from t2reward.envs import SCENES
 from t2reward.envs.tabletop_env import TabletopEnv
 
-from .dataset import DATA_DIR, SPLITS, TIMINGS, SceneDataset, Trajectory, path_for, save, split_dir
+from .dataset import (
+    ALL_SCENES,
+    DATA_DIR,
+    KITCHEN,
+    SPLITS,
+    TIMINGS,
+    SceneDataset,
+    Trajectory,
+    check_split,
+    from_document,
+    path_for,
+    save,
+    scenes_for,
+    split_dir,
+)
 from .frame_ground_truth import FrameGroundTruth, with_frame_ground_truth
 from .policies import DoUndoPolicy, ExpertPolicy, RandomPolicy
 
@@ -135,9 +156,40 @@ def generate_scene(
         env.close()
 
 
+def kitchen_fingerprint() -> str:
+    """The kitchen recorder's own fingerprint (its package's sources, mujoco's and
+    gymnasium-robotics' versions)."""
+    from t2reward.envs.kitchen.record import scene_fingerprint as fingerprint
+
+    return fingerprint()
+
+
+def generate_kitchen(seed: int, trajectories: int, expert: int, settle_frames: int = TIMINGS["rest"]) -> SceneDataset:
+    """The kitchen's dataset through its own recorder: ``expert`` scripted and
+    ``trajectories - expert`` random trajectories and the do/undo one, each scripted
+    object resting ``settle_frames`` steps after its motion."""
+    from t2reward.envs.kitchen import record
+
+    document = record.generate(
+        trajectories=trajectories,
+        expert=expert,
+        seed=seed,
+        rest_steps=settle_frames,
+        command="python -m bench.accuracy.generate",
+    )
+    document["generator"]["settle_frames"] = settle_frames
+    return from_document(document)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.accuracy.generate", description=__doc__.splitlines()[0])
-    parser.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES))
+    parser.add_argument(
+        "--scenes",
+        nargs="+",
+        default=None,
+        choices=list(ALL_SCENES),
+        help=f"default: every scene of the split ({KITCHEN} in held-out only)",
+    )
     parser.add_argument("--splits", nargs="+", default=list(SPLITS), choices=list(SPLITS))
     parser.add_argument("--timings", nargs="+", default=list(TIMINGS), choices=list(TIMINGS))
     parser.add_argument("--trajectories", type=int, default=DEFAULT_TRAJECTORIES, help="expert + random, per scene")
@@ -145,13 +197,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--random-rate", type=float, default=DEFAULT_RANDOM_RATE, help="expert's random actions")
     parser.add_argument("--out", type=Path, default=DATA_DIR, help="the data root (<split>/<timing>/ below it)")
     args = parser.parse_args(argv)
+    split_scenes = {split: list(scenes_for(split)) if args.scenes is None else args.scenes for split in args.splits}
+    for split, scenes in split_scenes.items():
+        for scene in scenes:
+            try:
+                check_split(scene, split)  # the kitchen: held-out only
+            except ValueError as error:
+                parser.error(str(error))
     for split in args.splits:
         for timing in args.timings:
-            for scene in args.scenes:
+            for scene in split_scenes[split]:
                 started = time.monotonic()
-                dataset = generate_scene(
-                    scene, SPLITS[split], args.trajectories, args.expert, args.random_rate, TIMINGS[timing]
-                )
+                if scene == KITCHEN:
+                    dataset = generate_kitchen(SPLITS[split], args.trajectories, args.expert, TIMINGS[timing])
+                else:
+                    dataset = generate_scene(
+                        scene, SPLITS[split], args.trajectories, args.expert, args.random_rate, TIMINGS[timing]
+                    )
                 path = path_for(scene, split_dir(split, timing, args.out))
                 save(dataset, path)
                 frames = sum(len(t.frames) for t in dataset.trajectories)

@@ -4,6 +4,10 @@ Writes per split and timing the tables and a JSON summary, and optionally the ch
 
     python -m bench.accuracy --splits tuning held-out   # everything (minutes)
     python -m bench.accuracy --scenes MakeLine-v0 --levels clean --trajectories 4
+    python -m bench.accuracy --splits held-out --scenes FrankaKitchen-v0 --out /tmp/kitchen
+
+The kitchen (``FrankaKitchen-v0``) is a scene of the held-out split only: by default it
+runs with the four tabletop scenes there, and asking for it on ``tuning`` is an error.
 """
 
 from __future__ import annotations
@@ -19,10 +23,9 @@ from pathlib import Path
 import numpy as np
 
 import t2reward
-from t2reward.envs import SCENES
 from tools.server_process import REPO, ServerProcess, find_binary
 
-from .dataset import DATA_DIR, SPLITS, TIMINGS, SceneDataset, Trajectory, load_scene, split_dir
+from .dataset import ALL_SCENES, DATA_DIR, SPLITS, TIMINGS, SceneDataset, Trajectory, load_scene, scenes_for, split_dir
 from .methods import METHODS, TrajectoryResult, run_do_undo, run_trajectory
 from .noise import LEVELS, NoiseLevel
 from .report import (
@@ -93,7 +96,7 @@ def filter_option(text: str) -> tuple[str, float | int | str]:
 
 
 def summarise(dataset: SceneDataset, level: NoiseLevel, results: list[TrajectoryResult]) -> dict:
-    window = dataset.frames_per_step
+    window = dataset.change_window
     methods = {}
     for method in METHODS:
         acc = accuracy(results, method)
@@ -175,7 +178,13 @@ def markdown(summary: dict, levels: list[str], scenes: list[str]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.accuracy", description=__doc__.splitlines()[0])
-    parser.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES))
+    parser.add_argument(
+        "--scenes",
+        nargs="+",
+        default=None,
+        choices=list(ALL_SCENES),
+        help="default: every scene of each split (FrankaKitchen-v0 in held-out only)",
+    )
     parser.add_argument("--levels", nargs="+", default=list(LEVELS), choices=list(LEVELS))
     parser.add_argument("--trajectories", type=int, default=None, help="per scene (default: all)")
     parser.add_argument("--data", type=Path, default=DATA_DIR, help="the data root (<split>/<timing>/ below it)")
@@ -195,6 +204,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--binary", type=Path, default=None, help="t2reward binary (default: T2REWARD_BIN or target/)")
     args = parser.parse_args(argv)
 
+    try:
+        split_scenes = {split: selected_scenes(split, args.scenes) for split in args.splits}
+    except ValueError as error:
+        parser.error(str(error))
     binary = args.binary or find_binary()
     if binary is None or not binary.is_file():
         parser.error("no t2reward binary: cargo build --release -p t2reward-server, or set T2REWARD_BIN")
@@ -204,17 +217,34 @@ def main(argv: list[str] | None = None) -> int:
     with ServerProcess(binary) as server, t2reward.Client(server.address, timeout=30.0) as client:
         for split in args.splits:
             for timing in args.timings:
-                summary = run(client, args, command, binary, split, timing, started)
+                scenes = split_scenes[split]
+                summary = run(client, args, command, binary, split, timing, started, scenes)
                 out = args.out / split / timing
                 out.mkdir(parents=True, exist_ok=True)
                 (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n")
-                text = markdown(summary, args.levels, args.scenes)
+                text = markdown(summary, args.levels, scenes)
                 (out / "results.md").write_text(text + "\n")
                 if args.chart is not None and not texts:
-                    chart(summary, args.levels, args.scenes, args.chart)
+                    chart(summary, args.levels, scenes, args.chart)
                 texts.append(f"## {split} split, {timing} timing\n\n{text}")
     print("\n\n".join(texts))
     return 0
+
+
+def selected_scenes(split: str, requested: list[str] | None) -> list[str]:
+    """The scenes to run on ``split``: every one of it, or those of ``requested`` that
+    belong to it (the kitchen only to held-out). A split left without scenes, as the
+    kitchen alone on ``tuning``, is an error: nothing chooses defaults on the kitchen."""
+    allowed = scenes_for(split)
+    if requested is None:
+        return list(allowed)
+    scenes = [s for s in requested if s in allowed]
+    if not scenes:
+        raise ValueError(f"none of {requested} is a scene of the {split} split (the kitchen is held-out only)")
+    skipped = [s for s in requested if s not in allowed]
+    if skipped:
+        print(f"{split}: skipping {', '.join(skipped)} (held-out only)", file=sys.stderr)
+    return scenes
 
 
 def run(
@@ -225,6 +255,7 @@ def run(
     split: str,
     timing: str,
     started: float,
+    scenes: list[str] | None = None,
 ) -> dict:
     """Every scene and level of one split and timing."""
     summary: dict = {
@@ -237,7 +268,7 @@ def run(
         "levels": {name: {**LEVELS[name].as_dict(), "description": LEVELS[name].describe()} for name in args.levels},
         "scenes": {},
     }
-    for scene in args.scenes:
+    for scene in selected_scenes(split, args.scenes) if scenes is None else scenes:
         dataset = load_scene(scene, split_dir(split, timing, args.data))
         trajectories = select(dataset, args.trajectories)
         do_undo = dataset.by_policy("do_undo")

@@ -2,11 +2,14 @@
 
 Every filter method runs in the real server, opened with plan overrides: the plan the
 ``rules`` planner makes from the trajectory's first frame (objects, subgoals,
-affordance programs) with only the initial status h0 replaced. They differ only in h0
-and share the filter seed:
+affordance programs) with only the initial status h0 replaced. The kitchen has no
+planner: its plan is ``kitchen_plan`` given whole (objects, subgoals, affordance
+programs, h0 the reset's ground truth, as ``KitchenRewardWrapper`` opens it), and h0 is
+replaced as for the others. The methods differ only in h0 and share the filter seed:
 
 - ``t2vlm``: T²-VLM with the service's default filter, h0 = the rules planner's answer
-  with each bit flipped with the VQA error rate (a VLM's yes/no answers);
+  (the kitchen plan's) with each bit flipped with the VQA error rate (a VLM's yes/no
+  answers);
 - ``t2vlm_paper``: the same h0 and episode with the paper's filter (``motion=paper``:
   Algorithm 1 exactly);
 - ``pf_random``: default filter + random h0;
@@ -31,7 +34,7 @@ import t2reward
 from t2reward import convert
 from t2reward.v1 import reward_pb2 as pb
 
-from .dataset import Box, SceneDataset, Trajectory
+from .dataset import KITCHEN, Box, SceneDataset, Trajectory
 from .noise import NoiseLevel, perturb_frames, perturb_initial, rng_for, wrong_answers
 
 METHODS = ("t2vlm", "t2vlm_paper", "pf_random", "pf_truth", "vlm_score", "geometry")
@@ -118,6 +121,43 @@ def rules_plan(client: t2reward.Client, dataset: SceneDataset, initial: list[Box
     return episode.plan
 
 
+def kitchen_tasks(dataset: SceneDataset) -> list[str]:
+    """The FrankaKitchen tasks of a kitchen dataset, in the order of its subgoals."""
+    from t2reward.envs.kitchen import TASKS
+
+    by_text = {task.subgoal.text: name for name, task in TASKS.items()}
+    return [by_text[s["text"]] for s in dataset.subgoals]
+
+
+def kitchen_plan(dataset: SceneDataset, initial_status: list[bool]) -> pb.Plan:
+    """The kitchen's whole plan (``t2reward.envs.kitchen.kitchen_plan``) as the server
+    would report it, h0 = ``initial_status``: nothing for a planner to do."""
+    from t2reward.envs.kitchen import kitchen_plan as whole_plan
+
+    plan = whole_plan(kitchen_tasks(dataset), initial_status=initial_status)
+    return pb.Plan(
+        objects=plan["objects"],
+        subgoals=[
+            pb.Subgoal(
+                text=s["text"],
+                target=s["target"],
+                references=s["references"],
+                initially_satisfied=h0,
+                affordance=program,
+            )
+            for s, h0, program in zip(plan["subgoals"], plan["initial_status"], plan["affordances"])
+        ],
+    )
+
+
+def scene_plan(client: t2reward.Client, dataset: SceneDataset, trajectory: Trajectory, initial: list[Box]) -> pb.Plan:
+    """The plan the methods re-open with their own h0: the rules planner's from the
+    (noisy) first frame, or for the kitchen its own, h0 the reset's ground truth."""
+    if dataset.scene == KITCHEN:
+        return kitchen_plan(dataset, list(trajectory.initial_truth))
+    return rules_plan(client, dataset, initial)
+
+
 def check_plan(plan: pb.Plan, dataset: SceneDataset) -> None:
     """The planner's subgoals must be the scene's, in its order, so that ground-truth
     columns line up with h_hat columns. References are not compared: for "The drawer
@@ -171,7 +211,7 @@ def run_trajectory(
     truth = np.array(trajectory.truth, dtype=bool)
     n_frames, n_subgoals = truth.shape
 
-    plan = rules_plan(client, dataset, initial)
+    plan = scene_plan(client, dataset, trajectory, initial)
     check_plan(plan, dataset)
     rules_h0 = [s.initially_satisfied for s in plan.subgoals]
     vqa = rng_for(level, dataset.scene, trajectory.id, "vqa")
@@ -282,7 +322,7 @@ def run_do_undo(
     """Streams the do/undo trajectory into a filter started from the ground truth,
     a decision at the end of every step, and sums the rewards in ``mode``."""
     initial, frames = noisy_trajectory(dataset, trajectory, level)
-    plan = rules_plan(client, dataset, initial)
+    plan = scene_plan(client, dataset, trajectory, initial)
     check_plan(plan, dataset)
     episode = open_planned(
         client, dataset, initial, plan, trajectory.initial_truth, f"do-undo-{mode}", seed=7, reward_mode=mode

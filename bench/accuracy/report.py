@@ -12,6 +12,7 @@ SCENE_NAMES = {
     "StackTower-v0": "Stack-tower",
     "MakeLine-v0": "Make-line",
     "CleanupDesk-v0": "Cleanup-desk",
+    "FrankaKitchen-v0": "Kitchen",
 }
 PAPER = {
     # Tables 1-2 of the paper, Qwen2-VL-72B: reward accuracy (%) and query times (as
@@ -51,8 +52,13 @@ def accuracy_table(summary: dict, level: str, scenes: list[str]) -> str:
             cells += [f"{entry['queries']:.0f}", acc]
         rows.append(f"| {METHOD_NAMES[method]} | " + " | ".join(cells) + " |")
     for method, name in (("t2vlm", "Paper: T²-VLM (Qwen2-VL-72B)"), ("vlm_score", "Paper: VLM-score (Qwen2-VL-72B)")):
+        if not any(scene in PAPER[method] for scene in scenes):
+            continue
         cells = []
         for scene in scenes:
+            if scene not in PAPER[method]:
+                cells += ["–", "–"]  # not a task of the paper (the kitchen)
+                continue
             acc, queries = PAPER[method][scene]
             cells += [f"{queries}/50", f"{acc:.1f}"]
         rows.append(f"| {name} | " + " | ".join(cells) + " |")
@@ -130,7 +136,7 @@ def chart(summary: dict, levels: list[str], scenes: list[str], path: Path) -> No
         ):
             ax.scatter(
                 range(len(scenes)),
-                [PAPER[method][s][0] for s in scenes],
+                [PAPER[method][s][0] if s in PAPER[method] else float("nan") for s in scenes],
                 marker=marker,
                 s=300 if marker == "_" else 40,
                 color=colour,

@@ -1,7 +1,8 @@
 """Chooses filter settings offline, on the tuning split only: the per-frame evidence
 (d0, d1 per subgoal, as the server's affordances measure it) is read once per
 trajectory and noise level through the real server, then replayed through the real
-filter (`crates/filter/examples/replay.rs`) for every candidate setting.
+filter (`crates/filter/examples/replay.rs`) for every candidate setting. Only the
+tuning split's scenes can be read: never the held-out kitchen (``dataset.HELD_OUT_ONLY``).
 
     python -m bench.accuracy.tune --grid switch_rate=0.03,0.05 evidence_scale=0.005,0.01
 """
@@ -21,15 +22,17 @@ from types import SimpleNamespace
 import numpy as np
 
 import t2reward
-from t2reward.envs import SCENES
 from tools.server_process import REPO, ServerProcess, find_binary
 
-from .dataset import TIMINGS, SceneDataset, Trajectory, load_scene, split_dir
+from .dataset import TIMINGS, SceneDataset, Trajectory, check_split, load_scene, scenes_for, split_dir
 from .methods import count_rewards, frame_messages, noisy_trajectory, open_planned, rules_plan
 from .noise import LEVELS, NoiseLevel, rng_for, wrong_answers
 from .scoring import decision_accuracy, follow_frames, sign_agreement
 
 CACHE = Path(tempfile.gettempdir()) / "t2reward-tune"
+SPLIT = "tuning"
+"""The only split defaults are chosen on."""
+TUNING_SCENES = scenes_for(SPLIT)
 
 
 def read_evidence(client: t2reward.Client, dataset: SceneDataset, trajectory: Trajectory, level: NoiseLevel) -> dict:
@@ -64,9 +67,10 @@ def read_evidence(client: t2reward.Client, dataset: SceneDataset, trajectory: Tr
 
 
 def evidence_file(client, scene: str, timing: str, level: str, jobs: int) -> Path:
-    path = CACHE / f"tuning-{timing}-{scene}-{level}.json"
+    check_split(scene, SPLIT)
+    path = CACHE / f"{SPLIT}-{timing}-{scene}-{level}.json"
     if not path.is_file():
-        dataset = load_scene(scene, split_dir("tuning", timing))
+        dataset = load_scene(scene, split_dir(SPLIT, timing))
         trajectories = dataset.by_policy("expert") + dataset.by_policy("random")
         with ThreadPoolExecutor(max_workers=jobs) as pool:
             episodes = list(pool.map(lambda t: read_evidence(client, dataset, t, LEVELS[level]), trajectories))
@@ -119,7 +123,7 @@ def score(episodes: list[dict], estimates: list[np.ndarray], rewards: list[np.nd
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.accuracy.tune", description=__doc__.splitlines()[0])
-    parser.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES))
+    parser.add_argument("--scenes", nargs="+", default=list(TUNING_SCENES), choices=list(TUNING_SCENES))
     parser.add_argument("--levels", nargs="+", default=list(LEVELS), choices=list(LEVELS))
     parser.add_argument("--timings", nargs="+", default=list(TIMINGS), choices=list(TIMINGS))
     parser.add_argument("--grid", nargs="*", default=[], metavar="NAME=V1,V2", help="settings to sweep")

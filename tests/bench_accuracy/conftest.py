@@ -19,13 +19,14 @@ from tools.server_process import ServerProcess, find_binary  # noqa: E402
 
 
 @pytest.fixture(scope="session")
-def server_address():
-    """``t2reward serve --vlm rules`` on free loopback ports, for the session."""
+def server_address(tmp_path_factory):
+    """``t2reward serve --vlm rules`` on free loopback ports, for the session (its log
+    among pytest's temporary directories, not left in /tmp)."""
     binary = find_binary()
     if binary is None:
         pytest.skip(
             "no t2reward binary: set T2REWARD_BIN or build it "
             "(cargo build --release -p t2reward-server, or cargo build -p t2reward-server)"
         )
-    with ServerProcess(binary) as server:
+    with ServerProcess(binary, log=tmp_path_factory.mktemp("server") / "t2reward.log") as server:
         yield server.address

@@ -5,7 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bench.accuracy.dataset import DATA_DIR, SPLITS, TIMINGS, load, load_scene, path_for, save, split_dir
+from bench.accuracy.dataset import (
+    DATA_DIR,
+    SPLITS,
+    TIMINGS,
+    load,
+    load_scene,
+    path_for,
+    save,
+    scenes_for,
+    split_dir,
+)
 from t2reward.envs import SCENES
 
 RUNS = [(split, timing) for split in SPLITS for timing in TIMINGS]
@@ -97,4 +107,5 @@ def test_the_generator_reproduces_a_stored_trajectory():
 def test_data_dir_holds_only_the_splits_and_their_scenes():
     assert sorted(p.name for p in DATA_DIR.iterdir()) == sorted(SPLITS)
     for split, timing in RUNS:
-        assert sorted(p.name for p in split_dir(split, timing).iterdir()) == sorted(f"{s}.json.gz" for s in SCENES)
+        expected = sorted(f"{s}.json.gz" for s in scenes_for(split))
+        assert sorted(p.name for p in split_dir(split, timing).iterdir()) == expected

@@ -7,10 +7,13 @@ accuracy harness as a scene it was not tuned on.
     python -m t2reward.envs.kitchen.record --trajectories 20 --expert 10 --seed 7919 --out data/FrankaKitchen.json.gz
 
 Trajectories ``0 .. expert-1`` are scripted (every task, in a random order, the arm
-moving randomly at ``--arm-noise``), the rest up to ``--trajectories`` random arm
-motion, and one more does and undoes a task twice. One frame per step, each a
-decision frame. The same arguments give byte-identical files on one machine
-(MuJoCo is deterministic; the boxes come from the GL renderer's rasterisation).
+moving randomly at ``--arm-noise``; each task's object at rest for ``--rest-steps``
+after its motion), the rest up to ``--trajectories`` random arm motion, and one more
+does and undoes a task twice. One frame per step, each a decision frame. The same
+arguments give byte-identical files on one machine (MuJoCo is deterministic; the boxes
+come from the GL renderer's rasterisation). ``python -m bench.accuracy.generate``
+records the harness's kitchen files through this module, ``--rest-steps`` set by its
+timing.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from .policies import RandomPolicy, ScriptedPolicy
+from .policies import DEFAULT_MOTION_STEPS, DEFAULT_REST_STEPS, RandomPolicy, ScriptedPolicy
 from .scene import DEFAULT_RENDER_SIZE, KitchenScene
 from .tasks import DEFAULT_TASKS, TASK_NAMES
 
@@ -110,20 +113,29 @@ def scene_fingerprint() -> str:
 
 
 def record_index(
-    env: KitchenScene, index: int, seed: int, trajectories: int, expert: int, arm_noise: float
+    env: KitchenScene,
+    index: int,
+    seed: int,
+    trajectories: int,
+    expert: int,
+    arm_noise: float,
+    rest_steps: int = DEFAULT_REST_STEPS,
 ) -> KitchenTrajectory:
     """Trajectory ``index`` of a dataset: scripted ones first, then random ones, then
-    (at ``index == trajectories``) the do/undo one."""
+    (at ``index == trajectories``) the do/undo one; a scripted task's object rests
+    ``rest_steps`` after each motion."""
     s = seed * 10_000 + index
     rng = np.random.default_rng(s)
     if index == trajectories:
         task = env.tasks[int(rng.integers(len(env.tasks)))]
-        policy = ScriptedPolicy(env, [task] * DO_UNDO_REPEATS, seed=s, arm_noise=arm_noise, undo=True)
+        policy = ScriptedPolicy(
+            env, [task] * DO_UNDO_REPEATS, seed=s, arm_noise=arm_noise, undo=True, rest_steps=rest_steps
+        )
         return record(env, policy, s, len(policy), index, "do_undo")
     if index < expert:
         order = [env.tasks[i] for i in rng.permutation(len(env.tasks))]
         noise = arm_noise if index % 2 else 0.0  # every other one with the arm at rest
-        policy = ScriptedPolicy(env, order, seed=s, arm_noise=noise)
+        policy = ScriptedPolicy(env, order, seed=s, arm_noise=noise, rest_steps=rest_steps)
         return record(env, policy, s, len(policy), index, "expert")
     return record(env, RandomPolicy(env, seed=s), s, RANDOM_STEPS, index, "random")
 
@@ -180,20 +192,26 @@ def generate(
     seed: int = DEFAULT_SEED,
     arm_noise: float = DEFAULT_ARM_NOISE,
     render_size: tuple[int, int] = DEFAULT_RENDER_SIZE,
+    rest_steps: int = DEFAULT_REST_STEPS,
+    command: str = "python -m t2reward.envs.kitchen.record",
 ) -> dict[str, Any]:
     """A whole dataset document: ``trajectories`` scripted and random ones and the
     do/undo one."""
     env = KitchenScene(tasks=tasks, render_size=render_size)
     try:
-        recorded = [record_index(env, i, seed, trajectories, expert, arm_noise) for i in range(trajectories + 1)]
+        recorded = [
+            record_index(env, i, seed, trajectories, expert, arm_noise, rest_steps) for i in range(trajectories + 1)
+        ]
         generator = {
-            "command": "python -m t2reward.envs.kitchen.record",
+            "command": command,
             "seed": seed,
             "trajectories": trajectories,
             "expert": expert,
             "arm_noise": arm_noise,
             "random_steps": RANDOM_STEPS,
             "do_undo_repeats": DO_UNDO_REPEATS,
+            "motion_steps": DEFAULT_MOTION_STEPS,
+            "rest_steps": rest_steps,
             "tasks": list(env.tasks),
             "scene_sha256": scene_fingerprint(),
         }
@@ -216,9 +234,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED)
     parser.add_argument("--arm-noise", type=float, default=DEFAULT_ARM_NOISE, help="scripted arm's random velocities")
     parser.add_argument("--size", type=_size, default=DEFAULT_RENDER_SIZE, help="WIDTHxHEIGHT, default 320x240")
+    parser.add_argument(
+        "--rest-steps", type=int, default=DEFAULT_REST_STEPS, help="steps a scripted task's object rests after moving"
+    )
     args = parser.parse_args(argv)
     started = time.monotonic()
-    document = generate(args.tasks, args.trajectories, args.expert, args.seed, args.arm_noise, args.size)
+    document = generate(
+        args.tasks, args.trajectories, args.expert, args.seed, args.arm_noise, args.size, args.rest_steps
+    )
     save(document, args.out)
     frames = sum(len(t["frames"]) for t in document["trajectories"])
     print(
