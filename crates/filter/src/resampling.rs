@@ -62,13 +62,17 @@ fn proper_total(weights: &[f64]) -> Option<f64> {
 /// Rather than walking the points and the intervals side by side (a loop whose
 /// data-dependent branch mispredicts about once per particle), it counts for each
 /// particle how many points lie below its cumulative weight, `n_i = ceil(K c_i - u)`,
-/// and then `index(k) = #{i : n_i <= k}`: two branch-free passes. The counts are kept
-/// in the index buffer and summed up in place, so one buffer of K indices is all the
-/// state; it is allocated once and reused.
+/// and then `index(k) = #{i : n_i <= k}`: two branch-free passes. The `n_i` never
+/// decrease with i, so that count is one more than the last i with `n_i <= k`: the
+/// first pass marks, for each n, the last particle with `n_i = n` (a plain store; a
+/// count incremented in memory would chain every particle of a heavy cluster through
+/// one address), the second takes the running maximum. The marks are kept in the
+/// index buffer and turned into indices in place, so one buffer of K indices is all
+/// the state; it is allocated once and reused.
 #[derive(Debug, Clone, Default)]
 pub struct SystematicResampler {
-    // First counts[n] = number of particles i with n_i = n, for n in 0..=K, then the
-    // first K of them summed up in place: the indices.
+    // First marks[n] = 1 + the last particle i with n_i = n (0 if none), for n in
+    // 0..=K, then the first K of them as a running maximum in place: the indices.
     indices: Vec<usize>,
 }
 
@@ -117,7 +121,7 @@ impl SystematicResampler {
         let k_f = k as f64;
         self.indices.resize(k + 1, 0);
         let mut running = 0.0;
-        for &w in &weights[..k - 1] {
+        for (i, &w) in weights[..k - 1].iter().enumerate() {
             running += w;
             let c = running * scale;
             // Points below c: j with (j + u) / K < c, clamped to 0..=K; c at (or rounded
@@ -127,14 +131,15 @@ impl SystematicResampler {
             } else {
                 ceil_at_least_zero(k_f * c - u).min(k)
             };
-            self.indices[below] += 1;
+            self.indices[below] = i + 1;
         }
         // The last cumulative weight is 1 by definition, whatever the rounding: its n_i
         // is K, which moves no index.
         let mut picked = 0;
-        for count in &mut self.indices[..k] {
-            picked += *count;
-            *count = picked;
+        for mark in &mut self.indices[..k] {
+            // Which marks are set follows the weights: a branch here mispredicts.
+            picked = std::hint::select_unpredictable(*mark > picked, *mark, picked);
+            *mark = picked;
         }
         Resampled {
             indices: &self.indices[..k],
@@ -143,13 +148,19 @@ impl SystematicResampler {
     }
 }
 
-/// `max(ceil(x), 0)` for finite `x > -1`, without the libm call `f64::ceil` becomes on
-/// x86-64 targets lacking SSE4.1.
+/// `max(ceil(x), 0)` for finite `x` in `(-1, 2^51)`, without the libm call `f64::ceil`
+/// becomes on x86-64 targets lacking SSE4.1 and without the range checks of an `as`
+/// conversion.
 #[inline]
 fn ceil_at_least_zero(x: f64) -> usize {
-    // Truncation towards zero is the floor for x >= 0 and gives 0 on (-1, 0).
-    let truncated = x as usize;
-    truncated + usize::from((truncated as f64) < x)
+    // Between 2^52 and 2^53 consecutive doubles are one apart, so adding 1.5 * 2^52
+    // rounds x to the nearest integer r, and r is then the difference of the bit
+    // patterns; r, or r + 1 when r < x, is the ceiling. On (-1, 0) that gives 0.
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let shifted = x + SHIFT;
+    let nearest = shifted - SHIFT;
+    let r = shifted.to_bits().wrapping_sub(SHIFT.to_bits()) as i64;
+    (r + i64::from(nearest < x)) as usize
 }
 
 fn all_equal(weights: &[f64]) -> bool {
@@ -243,6 +254,20 @@ mod tests {
         assert_eq!(r.resample(&[1.0, 1.0, 1.0], 0.5).indices, &[0, 1, 2]);
         assert_eq!(r.resample(&[1.0], 0.5).indices, &[0]);
         assert!(r.resample(&[], 0.5).indices.is_empty());
+    }
+
+    #[test]
+    fn ceiling_matches_the_library_ceiling() {
+        let mut values = vec![-0.999_999, -0.5, -1e-300, 0.0, 1e-300, 0.5, 1.0, 99.0];
+        values.extend([2.5, 99.999_999_999_999_99, 1e6 + 0.25, (1u64 << 40) as f64]);
+        values.extend((0..2000).map(|i| f64::from(i) * 0.0503 - 0.99));
+        for x in values {
+            let expected = x.ceil().max(0.0) as usize;
+            assert_eq!(ceil_at_least_zero(x), expected, "x = {x}");
+        }
+        let just_above = |x: f64| f64::from_bits(x.to_bits() + 1);
+        assert_eq!(ceil_at_least_zero(just_above(3.0)), 4);
+        assert_eq!(ceil_at_least_zero(3.0), 3);
     }
 
     #[test]
