@@ -107,6 +107,7 @@ def train(scene: str, reward: str, seed: int, steps: int, address: str | None, o
         else:
             from stable_baselines3 import PPO
             from stable_baselines3.common.callbacks import CallbackList
+            from stable_baselines3.common.logger import Logger
 
             model = PPO(
                 "MlpPolicy",
@@ -118,6 +119,8 @@ def train(scene: str, reward: str, seed: int, steps: int, address: str | None, o
                 device="cpu",
                 verbose=0,
             )
+            # Without a logger of its own, SB3 makes a log directory in /tmp on every learn().
+            model.set_logger(Logger(folder=None, output_formats=[]))
             callbacks = [episode_logger(episodes)]
             if on_steps is not None:
                 callbacks.append(progress_callback(on_steps))

@@ -83,6 +83,7 @@ def train(
     """Trains and returns ``(model, callback)``."""
     import torch
     from stable_baselines3 import A2C, PPO
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     torch.set_num_threads(1)
@@ -97,6 +98,8 @@ def train(
             )
         else:
             model = A2C("MlpPolicy", vec_env, n_steps=min(n_steps, 16), seed=seed, device="cpu")
+        # Without a logger of its own, SB3 makes a log directory in /tmp on every learn().
+        model.set_logger(Logger(folder=None, output_formats=[]))
         callback = goal_completion_callback()
         model.learn(total_timesteps=steps, callback=callback, progress_bar=progress_bar)
         if out is not None:

@@ -72,6 +72,7 @@ def test_ppo_trains_on_four_subprocess_actors(server_address):
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     torch.set_num_threads(1)
@@ -95,6 +96,7 @@ def test_ppo_trains_on_four_subprocess_actors(server_address):
     vec_env = SubprocVecEnv([factory(rank) for rank in range(4)], start_method="forkserver")
     try:
         model = PPO("MlpPolicy", vec_env, n_steps=32, batch_size=64, n_epochs=2, seed=0, device="cpu")
+        model.set_logger(Logger(folder=None, output_formats=[]))  # no log directory in /tmp
         callback = SeesServiceRewards()
         model.learn(total_timesteps=256, callback=callback)
         assert model.num_timesteps >= 256

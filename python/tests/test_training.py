@@ -9,6 +9,7 @@ import pytest
 def test_ppo_runs_on_subprocess_actors(env_id):
     import torch
     from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import SubprocVecEnv, VecMonitor
 
     torch.set_num_threads(1)
@@ -24,6 +25,7 @@ def test_ppo_runs_on_subprocess_actors(env_id):
     vec_env = VecMonitor(SubprocVecEnv([make, make], start_method="forkserver"))
     try:
         model = PPO("MlpPolicy", vec_env, n_steps=32, batch_size=32, n_epochs=2, seed=0, device="cpu")
+        model.set_logger(Logger(folder=None, output_formats=[]))  # no log directory in /tmp
         model.learn(total_timesteps=128)
         assert model.num_timesteps >= 128
         # Episodes ended (by success or the step limit) and were scored with the
