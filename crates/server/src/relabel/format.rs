@@ -158,18 +158,6 @@ impl EpisodeLine {
     /// The OpenEpisodeRequest this line stands for, with `seed` when it gives none.
     pub fn open_request(&self, seed: u64) -> Result<pb::OpenEpisodeRequest, String> {
         let f = &self.filter;
-        let enum_value =
-            |field: &str, value: &Option<String>, names: &[(&str, i32)]| match value.as_deref() {
-                None => Ok(0),
-                Some(name) => names
-                    .iter()
-                    .find(|(n, _)| *n == name)
-                    .map(|(_, v)| *v)
-                    .ok_or_else(|| {
-                        let known: Vec<&str> = names.iter().map(|(n, _)| *n).collect();
-                        format!("filter.{field}: expected one of {known:?}, got {name:?}")
-                    }),
-            };
         let filter = pb::FilterSettings {
             particles: f.particles,
             alpha: f.alpha,
@@ -179,10 +167,9 @@ impl EpisodeLine {
             reward_mode: enum_value(
                 "reward_mode",
                 &f.reward_mode,
-                &[
-                    ("signed", pb::RewardMode::Signed as i32),
-                    ("abs", pb::RewardMode::Abs as i32),
-                ],
+                "REWARD_MODE_",
+                pb::RewardMode::from_str_name,
+                pb::RewardMode::as_str_name,
             )?,
             subgoal_weights: f.subgoal_weights.clone(),
             completion_threshold: f.completion_threshold,
@@ -191,26 +178,23 @@ impl EpisodeLine {
             unobserved_motion: enum_value(
                 "unobserved_motion",
                 &f.unobserved_motion,
-                &[
-                    ("hold", pb::UnobservedMotion::Hold as i32),
-                    ("propagate", pb::UnobservedMotion::Propagate as i32),
-                ],
+                "UNOBSERVED_MOTION_",
+                pb::UnobservedMotion::from_str_name,
+                pb::UnobservedMotion::as_str_name,
             )?,
             motion: enum_value(
                 "motion",
                 &f.motion,
-                &[
-                    ("paper", pb::MotionModel::Paper as i32),
-                    ("switching", pb::MotionModel::Switching as i32),
-                ],
+                "MOTION_MODEL_",
+                pb::MotionModel::from_str_name,
+                pb::MotionModel::as_str_name,
             )?,
             likelihood: enum_value(
                 "likelihood",
                 &f.likelihood,
-                &[
-                    ("paper", pb::LikelihoodModel::Paper as i32),
-                    ("calibrated", pb::LikelihoodModel::Calibrated as i32),
-                ],
+                "LIKELIHOOD_MODEL_",
+                pb::LikelihoodModel::from_str_name,
+                pb::LikelihoodModel::as_str_name,
             )?,
             switch_rate: f.switch_rate,
             evidence_scale: f.evidence_scale,
@@ -270,6 +254,87 @@ impl Frame {
             index: self.index,
             detections: self.detections.iter().map(Detection::proto).collect(),
             decision: self.decision,
+        }
+    }
+}
+
+/// A filter enum given by its proto value name in lower case without the enum's prefix
+/// (`signed` for `REWARD_MODE_SIGNED`), so every value the proto gains is accepted
+/// without a table here; absent is 0, the server's default.
+fn enum_value<E>(
+    field: &str,
+    value: &Option<String>,
+    prefix: &str,
+    from_str_name: fn(&str) -> Option<E>,
+    as_str_name: fn(&E) -> &'static str,
+) -> Result<i32, String>
+where
+    E: TryFrom<i32> + Into<i32>,
+{
+    let Some(name) = value.as_deref() else {
+        return Ok(0);
+    };
+    let proto_name = format!("{prefix}{}", name.to_ascii_uppercase());
+    let lower_case = name.bytes().all(|b| b.is_ascii_lowercase() || b == b'_');
+    match from_str_name(&proto_name) {
+        Some(known) if lower_case && name != "unspecified" => Ok(known.into()),
+        _ => {
+            let known: Vec<String> = (1..)
+                .map_while(|i| E::try_from(i).ok())
+                .map(|e| {
+                    as_str_name(&e)
+                        .trim_start_matches(prefix)
+                        .to_ascii_lowercase()
+                })
+                .collect();
+            Err(format!(
+                "filter.{field}: expected one of {known:?}, got {name:?}"
+            ))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reward_mode(name: Option<&str>) -> Result<i32, String> {
+        enum_value(
+            "reward_mode",
+            &name.map(str::to_owned),
+            "REWARD_MODE_",
+            pb::RewardMode::from_str_name,
+            pb::RewardMode::as_str_name,
+        )
+    }
+
+    #[test]
+    fn enum_names_are_the_proto_names_in_lower_case() {
+        assert_eq!(reward_mode(None), Ok(0));
+        assert_eq!(
+            reward_mode(Some("signed")),
+            Ok(pb::RewardMode::Signed as i32)
+        );
+        assert_eq!(reward_mode(Some("abs")), Ok(pb::RewardMode::Abs as i32));
+        let motion = enum_value(
+            "motion",
+            &Some("switching".to_owned()),
+            "MOTION_MODEL_",
+            pb::MotionModel::from_str_name,
+            pb::MotionModel::as_str_name,
+        );
+        assert_eq!(motion, Ok(pb::MotionModel::Switching as i32));
+    }
+
+    #[test]
+    fn unknown_enum_names_list_the_known_ones() {
+        for bad in ["SIGNED", "unspecified", "sign", ""] {
+            assert_eq!(
+                reward_mode(Some(bad)),
+                Err(format!(
+                    "filter.reward_mode: expected one of [\"signed\", \"abs\"], got {bad:?}"
+                ))
+            );
         }
     }
 }
