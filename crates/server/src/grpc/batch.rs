@@ -106,7 +106,7 @@ async fn step_one(
     let frame =
         frame.ok_or_else(|| ServiceError::invalid("frame", "each entry must carry a frame"))?;
     let entry = state.episode(episode_id, owner)?;
-    {
+    let cost = {
         let mut episode = entry.lock();
         let cost = episode.frame_cost().0;
         if cost <= INLINE_COST {
@@ -115,8 +115,8 @@ async fn step_one(
                 cost,
             ));
         }
-    }
-    let cost = entry.lock().frame_cost().0;
+        cost
+    };
     let shared = Arc::clone(state);
     let update = state
         .frame_pool
