@@ -87,6 +87,7 @@ def test_the_dashboard_is_well_formed():
         r"rate\(t2reward_frames_total",
         r"histogram_quantile\(0\.5, sum by \(le\) \(rate\(t2reward_frame_duration_seconds_bucket",
         r"histogram_quantile\(0\.99, sum by \(le\) \(rate\(t2reward_frame_duration_seconds_bucket",
+        r"histogram_quantile\(0\.99, sum by \(le, path\) \(rate\(t2reward_frame_seconds_bucket",
         r"sum by \(stage, outcome\) \(rate\(t2reward_vlm_queries_total",
         r"t2reward_setup_duration_seconds_bucket",
         r"t2reward_episodes_active",
