@@ -18,9 +18,8 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-import grpc
-
-from .errors import DeadlineExceeded, InternalError, StreamClosed, T2RewardError, from_entry_error, from_rpc_error
+from .bidi_call import END, BidiCall
+from .errors import DeadlineExceeded, InternalError, StreamClosed, T2RewardError, from_entry_error
 from .v1 import reward_pb2 as pb
 
 DEFAULT_REPLY_TIMEOUT = 30.0
@@ -28,8 +27,6 @@ DEFAULT_REPLY_TIMEOUT = 30.0
 
 EpisodeFrameLike = pb.EpisodeFrame | tuple[str, pb.Frame]
 """An entry of a batch: an ``EpisodeFrame`` or an ``(episode_id, frame)`` pair."""
-
-_END = object()
 
 
 class _Default(enum.Enum):
@@ -75,7 +72,7 @@ def to_episode_frame(entry: EpisodeFrameLike) -> pb.EpisodeFrame:
     return pb.EpisodeFrame(episode_id=episode_id, frame=frame)
 
 
-class BatchStream:
+class BatchStream(BidiCall):
     """Batches out, results in, over one StepBatch call (made by
     ``Client.step_batch()``).
 
@@ -99,61 +96,20 @@ class BatchStream:
         self.messages_sent = 0
         """Messages gRPC took for the wire."""
         self.replies_received = 0
-        self._requests: queue.SimpleQueue = queue.SimpleQueue()
-        self._replies: queue.SimpleQueue = queue.SimpleQueue()
-        self._failure: T2RewardError | None = None
-        self._failure_raised = False
-        self._cancelled = False
-        self._half_closed = False
         self._step_lock = threading.Lock()
-        self._state_lock = threading.Lock()
-        self._call = open_call(self._request_iterator())
-        self._reader = threading.Thread(target=self._read, name="t2reward-batch-stream", daemon=True)
-        self._reader.start()
+        super().__init__(open_call, thread_name="t2reward-batch-stream")
 
-    # --- gRPC side ------------------------------------------------------------------
+    def _to_request(self, item: pb.StepBatchRequest) -> pb.StepBatchRequest:
+        self.messages_sent += 1
+        return item
 
-    def _request_iterator(self) -> Iterator[pb.StepBatchRequest]:
-        while True:
-            request = self._requests.get()
-            if request is _END:
-                return
-            self.messages_sent += 1
-            yield request
-
-    def _read(self) -> None:
-        try:
-            for reply in self._call:
-                self.replies_received += 1
-                self._replies.put(reply)
-        except grpc.RpcError as error:
-            failure = from_rpc_error(error)
-            with self._state_lock:
-                if self._failure is None:
-                    self._failure = failure
-            self._replies.put(failure)
-        finally:
-            self._replies.put(_END)
-
-    # --- actor side -----------------------------------------------------------------
-
-    @property
-    def failure(self) -> T2RewardError | None:
-        """The error that ended the stream, if one did."""
-        return self._failure
+    def _on_reply(self, reply: pb.StepBatchResponse) -> None:
+        self.replies_received += 1
 
     @property
     def closed(self) -> bool:
         """No more steps can be sent: closed, cancelled or failed."""
         return self._half_closed or self._failure is not None
-
-    def _fail(self, error: T2RewardError) -> T2RewardError:
-        with self._state_lock:
-            if self._failure is None:
-                self._failure = error
-            failure = self._failure
-        self._failure_raised = True
-        return failure
 
     def step(
         self, entries: Iterable[EpisodeFrameLike], *, timeout: float | None | _Default = STREAM_TIMEOUT
@@ -164,7 +120,7 @@ class BatchStream:
         wait = self.reply_timeout if timeout is STREAM_TIMEOUT else timeout
         with self._step_lock:
             if self._failure is not None:
-                raise self._fail(self._failure)
+                raise self._raise_failure(self._failure)
             if self._half_closed:
                 raise StreamClosed("the batch stream is closed")
             if not frames:
@@ -173,18 +129,20 @@ class BatchStream:
             try:
                 item = self._replies.get(timeout=wait)
             except queue.Empty:
-                failure = self._fail(DeadlineExceeded(f"no StepBatch reply within {wait} s; the stream is cancelled"))
-                self._cancel_call()
+                failure = self._raise_failure(
+                    DeadlineExceeded(f"no StepBatch reply within {wait} s; the stream is cancelled")
+                )
+                self.cancel()
                 raise failure from None
-            if item is _END:
-                raise self._fail(StreamClosed("the server ended the batch stream"))
+            if item is END:
+                raise self._raise_failure(StreamClosed("the server ended the batch stream"))
             if isinstance(item, T2RewardError):
-                raise self._fail(item)
+                raise self._raise_failure(item)
             if len(item.results) != len(frames):
-                failure = self._fail(
+                failure = self._raise_failure(
                     InternalError(f"a StepBatch reply has {len(item.results)} results for {len(frames)} entries")
                 )
-                self._cancel_call()
+                self.cancel()
                 raise failure
             return [StepResult.from_message(result, entry=i) for i, result in enumerate(item.results)]
 
@@ -192,37 +150,5 @@ class BatchStream:
         """Ends the stream: half-closes it and waits (at most ``timeout`` seconds,
         then cancels) for the server to end it. An error that ended the stream and
         was not raised yet is raised here."""
-        with self._state_lock:
-            if not self._half_closed:
-                self._half_closed = True
-                self._requests.put(_END)
-        self._reader.join(timeout)
-        if self._reader.is_alive():
-            self.cancel()
-            self._reader.join(timeout)
-        if self._failure is not None and not self._failure_raised and not self._cancelled:
-            self._failure_raised = True
-            raise self._failure
-
-    def _cancel_call(self) -> None:
-        self._cancelled = True
-        self._call.cancel()
-        with self._state_lock:
-            if not self._half_closed:
-                self._half_closed = True
-                # Wakes gRPC's request thread, which may wait for a message.
-                self._requests.put(_END)
-
-    def cancel(self) -> None:
-        """Abandons the stream at once."""
-        self._cancel_call()
-
-    def __enter__(self) -> BatchStream:
-        return self
-
-    def __exit__(self, exc_type: object, *_: object) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            # Do not mask the error in flight.
-            self.cancel()
+        self._finish(timeout)
+        self._raise_unraised_failure()
