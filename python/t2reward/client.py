@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import enum
 import threading
+import time
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal, overload
@@ -12,10 +13,10 @@ from typing import Any, Literal, overload
 import grpc
 import numpy as np
 
-from . import convert
+from . import convert, replicas
 from .batch_stream import DEFAULT_REPLY_TIMEOUT, BatchStream
 from .convert import DetectionLike
-from .errors import T2RewardError, Unavailable, from_entry_error, from_rpc_error
+from .errors import EpisodeNotFound, T2RewardError, Unavailable, from_entry_error, from_rpc_error
 from .frame_stream import FrameStream
 from .v1 import reward_pb2 as pb
 from .v1 import reward_pb2_grpc
@@ -76,22 +77,46 @@ def open_request(
     return request
 
 
-class Client:
-    """Connects to a t2reward server.
+class _Replica:
+    """One server address: its channel and stub."""
 
-    ``address`` is ``host:port``. ``token`` is sent as ``authorization: Bearer
-    <token>`` on every call. TLS is used when ``root_certificates`` (PEM bytes or a
-    path) is given or ``tls=True`` (system roots); ``tls_server_name`` overrides the
-    name checked against the server's certificate. ``timeout`` is the default
-    deadline of unary calls in seconds (None: no deadline), and ``setup_timeout``
-    that of OpenEpisode and Recheck, which wait for the VLM; every method also takes
-    its own ``timeout``.
+    def __init__(self, address: str, channel: grpc.Channel):
+        self.address = address
+        self.channel = channel
+        self.stub = reward_pb2_grpc.RewardServiceStub(channel)
+
+
+class Client:
+    """Connects to a t2reward server, or to several replicas of it.
+
+    ``address`` is ``host:port``, or a sequence of them: the replicas of one service.
+    ``token`` is sent as ``authorization: Bearer <token>`` on every call. TLS is used
+    when ``root_certificates`` (PEM bytes or a path) is given or ``tls=True`` (system
+    roots); ``tls_server_name`` overrides the name checked against the server's
+    certificate. ``timeout`` is the default deadline of unary calls in seconds (None:
+    no deadline), and ``setup_timeout`` that of OpenEpisode and Recheck, which wait for
+    the VLM; every method also takes its own ``timeout``.
+
+    Several addresses: an episode lives in the memory of the replica that opened it,
+    so the client keeps each episode on one replica. ``t2reward.replicas.rank`` orders
+    the addresses for ``key`` by rendezvous hashing; ``addresses`` is that order and
+    ``address`` its first, the preferred replica. The default key is
+    ``<hostname>/<pid>``: one process keeps to one replica, the processes of a machine
+    spread; give an actor's id to keep it on its replica across restarts. OpenEpisode
+    and OpenEpisodes go to the preferred replica and on to the next only while one
+    cannot be reached or refuses new episodes (UNAVAILABLE with no kind, or
+    ``draining``: ``replicas.try_next_replica``), all tries within the call's one
+    timeout. Every call naming an episode goes to the replica that opened it, or to
+    ``address=`` when given, and is never retried elsewhere, where the episode is not.
+    The client forgets an id once it is closed or answers NOT_FOUND; an id it does not
+    know goes to the preferred replica. There is one channel per address.
     """
 
     def __init__(
         self,
-        address: str,
+        address: str | Sequence[str],
         *,
+        key: str | None = None,
         token: str | None = None,
         root_certificates: bytes | str | Path | None = None,
         tls: bool = False,
@@ -100,22 +125,37 @@ class Client:
         setup_timeout: float | None = DEFAULT_SETUP_TIMEOUT,
         options: Sequence[tuple[str, Any]] = (),
     ):
-        self.address = address
+        given = [address] if isinstance(address, str) else list(address)
+        if not given or not all(isinstance(a, str) and a for a in given):
+            raise ValueError(f"address must be host:port or a non-empty sequence of them, not {address!r}")
+        self.key = replicas.default_key() if key is None else key
+        self.addresses: tuple[str, ...] = tuple(replicas.rank(self.key, given))
+        """Every replica's address, in the order ``key`` prefers them."""
+        self.address = self.addresses[0]
+        """The preferred replica's address (with one address: that address)."""
         self.timeout = timeout
         self.setup_timeout = setup_timeout
         self._metadata: tuple[tuple[str, str], ...] = (("authorization", f"Bearer {token}"),) if token else ()
         channel_options = list(options)
         if tls_server_name:
             channel_options.append(("grpc.ssl_target_name_override", tls_server_name))
+        credentials = None
         if root_certificates is not None or tls:
             pem = root_certificates
             if isinstance(pem, (str, Path)):
                 pem = Path(pem).read_bytes()
             credentials = grpc.ssl_channel_credentials(root_certificates=pem)
-            self._channel = grpc.secure_channel(address, credentials, options=channel_options)
-        else:
-            self._channel = grpc.insecure_channel(address, options=channel_options)
-        self._stub = reward_pb2_grpc.RewardServiceStub(self._channel)
+        self._replicas: dict[str, _Replica] = {}
+        for replica_address in self.addresses:
+            if credentials is not None:
+                channel = grpc.secure_channel(replica_address, credentials, options=channel_options)
+            else:
+                channel = grpc.insecure_channel(replica_address, options=channel_options)
+            self._replicas[replica_address] = _Replica(replica_address, channel)
+        self._homes: dict[str, str] = {}
+        """The replica that opened each episode this client holds open."""
+        self._last_opened = self.address
+        self._homes_lock = threading.Lock()
         self._closed = False
 
     # --- plumbing -------------------------------------------------------------------
@@ -125,19 +165,79 @@ class Client:
             return timeout
         return self.setup_timeout if method in SETUP_METHODS else self.timeout
 
-    def _unary(self, method: str, request: Any, timeout: Timeout) -> Any:
+    def _replica(self, address: str) -> _Replica:
         try:
-            deadline = self._deadline(timeout, method)
-            return getattr(self._stub, method)(request, timeout=deadline, metadata=self._metadata)
+            return self._replicas[address]
+        except KeyError:
+            raise ValueError(f"{address!r} is not one of this client's addresses {list(self.addresses)}") from None
+
+    def _call(self, address: str, method: str, request: Any, deadline: float | None) -> Any:
+        try:
+            return getattr(self._replica(address).stub, method)(request, timeout=deadline, metadata=self._metadata)
         except grpc.RpcError as error:
             raise from_rpc_error(error) from None
 
-    def wait_for_ready(self, timeout: float = 10.0) -> None:
-        """Blocks until the channel is connected; ``Unavailable`` after ``timeout``."""
+    def _open(self, method: str, request: Any, timeout: Timeout) -> tuple[str, Any]:
+        """Calls ``method`` on the preferred replica, then on the next while they are
+        unreachable or refuse new episodes; returns the replica that answered and its
+        answer, or raises the last replica's error."""
+        deadline = self._deadline(timeout, method)
+        ends = None if deadline is None else time.monotonic() + deadline
+        for position, address in enumerate(self.addresses):
+            remaining = None if ends is None else max(0.0, ends - time.monotonic())
+            try:
+                response = self._call(address, method, request, remaining)
+            except T2RewardError as error:
+                if position + 1 < len(self.addresses) and replicas.try_next_replica(error):
+                    continue
+                raise
+            with self._homes_lock:
+                self._last_opened = address
+            return address, response
+        raise AssertionError("the last replica's failure is raised in the loop")
+
+    def _opened(self, episode_id: str, address: str) -> None:
+        with self._homes_lock:
+            self._homes[episode_id] = address
+
+    def _home(self, episode_id: str) -> str:
+        """The replica that opened ``episode_id``; the preferred one for an id this
+        client does not hold."""
+        with self._homes_lock:
+            return self._homes.get(episode_id, self.address)
+
+    def _episode_call(self, method: str, request: Any, timeout: Timeout, address: str | None) -> Any:
+        """A unary call naming ``request.episode_id``, on ``address`` or the episode's
+        replica, and nowhere else."""
+        episode_id = request.episode_id
+        home = self._home(episode_id) if address is None else address
         try:
-            grpc.channel_ready_future(self._channel).result(timeout=timeout)
-        except grpc.FutureTimeoutError:
-            raise Unavailable(f"no connection to {self.address} within {timeout} s") from None
+            return self._call(home, method, request, self._deadline(timeout, method))
+        except EpisodeNotFound:
+            # Unknown, closed or expired where it was opened: gone for good, so the
+            # client stops keeping its replica.
+            self._forget(episode_id, home)
+            raise
+
+    def _forget(self, episode_id: str, address: str) -> None:
+        with self._homes_lock:
+            if self._homes.get(episode_id) == address:
+                del self._homes[episode_id]
+
+    def wait_for_ready(self, timeout: float = 10.0) -> None:
+        """Blocks until a channel is connected (with several addresses: any one of
+        them); ``Unavailable`` after ``timeout``."""
+        ready = threading.Event()
+        futures = [grpc.channel_ready_future(replica.channel) for replica in self._replicas.values()]
+        try:
+            for future in futures:
+                future.add_done_callback(lambda _: ready.set())
+            if not ready.wait(timeout):
+                where = self.address if len(self.addresses) == 1 else f"any of {', '.join(self.addresses)}"
+                raise Unavailable(f"no connection to {where} within {timeout} s")
+        finally:
+            for future in futures:
+                future.cancel()
 
     # --- the API --------------------------------------------------------------------
 
@@ -165,7 +265,10 @@ class Client:
         ("signed"/"abs"), ``motion`` ("switching"/"paper"), ``likelihood``,
         ``switch_rate``, ``subgoal_weights``, ``completion_threshold``, ``epsilon``,
         ``trace_length``, ...) set the filter; ``motion="paper"`` is the paper's
-        Algorithm 1."""
+        Algorithm 1.
+
+        With several addresses the episode opens on the preferred replica, or the next
+        one when it is unreachable or draining, and stays there."""
         request = open_request(
             image,
             task,
@@ -176,8 +279,12 @@ class Client:
             image_size=image_size,
             **filter_options,
         )
-        response = self._unary("OpenEpisode", request, timeout)
-        return Episode(self, response)
+        address, response = self._open("OpenEpisode", request, timeout)
+        return self._episode(response, address)
+
+    def _episode(self, response: pb.OpenEpisodeResponse, address: str) -> Episode:
+        self._opened(response.episode_id, address)
+        return Episode(self, response, address=address)
 
     @overload
     def open_episodes(
@@ -216,15 +323,22 @@ class Client:
         and the first failed entry's exception is raised; with
         ``return_exceptions=True`` it takes the entry's place in the list instead and
         the other episodes stay open. A failure of the call itself (no connection, too
-        many entries) raises either way."""
+        many entries) raises either way.
+
+        With several addresses all the episodes open on one replica, as one call: the
+        preferred one, or the next when it is unreachable or draining (the whole call
+        moves on; a failed entry is not retried elsewhere). ``step_batch()`` opened
+        after this call steps them together."""
         messages = [r if isinstance(r, pb.OpenEpisodeRequest) else open_request(**r) for r in requests]
         if not messages:
             return []
-        response = self._unary("OpenEpisodes", pb.OpenEpisodesRequest(episodes=messages), timeout)
+        address, response = self._open("OpenEpisodes", pb.OpenEpisodesRequest(episodes=messages), timeout)
         if len(response.results) != len(messages):
             raise T2RewardError(f"OpenEpisodes answered {len(response.results)} of {len(messages)} entries")
         results: list[Episode | T2RewardError] = [
-            Episode(self, result.episode) if result.HasField("episode") else from_entry_error(result.error, entry=i)
+            self._episode(result.episode, address)
+            if result.HasField("episode")
+            else from_entry_error(result.error, entry=i)
             for i, result in enumerate(response.results)
         ]
         if return_exceptions:
@@ -238,17 +352,31 @@ class Client:
             raise errors[0]
         return [r for r in results if isinstance(r, Episode)]
 
+    # The calls naming an episode go to the replica that opened it, or to ``address``
+    # when given (an Episode passes its own, which it keeps after the client forgets
+    # the id at close).
+
     def push_frames(
-        self, episode_id: str, frames: Iterable[pb.Frame], *, timeout: Timeout = CLIENT_TIMEOUT
+        self,
+        episode_id: str,
+        frames: Iterable[pb.Frame],
+        *,
+        timeout: Timeout = CLIENT_TIMEOUT,
+        address: str | None = None,
     ) -> pb.PushFramesResponse:
         request = pb.PushFramesRequest(episode_id=episode_id, frames=list(frames))
-        return self._unary("PushFrames", request, timeout)
+        return self._episode_call("PushFrames", request, timeout, address)
 
     def get_episode(
-        self, episode_id: str, *, include_trace: bool = False, timeout: Timeout = CLIENT_TIMEOUT
+        self,
+        episode_id: str,
+        *,
+        include_trace: bool = False,
+        timeout: Timeout = CLIENT_TIMEOUT,
+        address: str | None = None,
     ) -> pb.GetEpisodeResponse:
         request = pb.GetEpisodeRequest(episode_id=episode_id, include_trace=include_trace)
-        return self._unary("GetEpisode", request, timeout)
+        return self._episode_call("GetEpisode", request, timeout, address)
 
     def recheck(
         self,
@@ -257,22 +385,33 @@ class Client:
         detections: Iterable[DetectionLike] = (),
         *,
         timeout: Timeout = CLIENT_TIMEOUT,
+        address: str | None = None,
     ) -> pb.RecheckResponse:
         request = pb.RecheckRequest(
             episode_id=episode_id,
             image=convert.encode_image(image),
             detections=[convert.to_detection(d) for d in detections],
         )
-        return self._unary("Recheck", request, timeout)
+        return self._episode_call("Recheck", request, timeout, address)
 
-    def close_episode(self, episode_id: str, *, timeout: Timeout = CLIENT_TIMEOUT) -> pb.EpisodeSummary:
-        return self._unary("CloseEpisode", pb.CloseEpisodeRequest(episode_id=episode_id), timeout).summary
+    def close_episode(
+        self, episode_id: str, *, timeout: Timeout = CLIENT_TIMEOUT, address: str | None = None
+    ) -> pb.EpisodeSummary:
+        home = self._home(episode_id) if address is None else address
+        request = pb.CloseEpisodeRequest(episode_id=episode_id)
+        summary = self._episode_call("CloseEpisode", request, timeout, home).summary
+        self._forget(episode_id, home)
+        return summary
 
-    def stream_frames(self, episode_id: str, take_index, *, timeout: float | None = None) -> FrameStream:
-        """A StreamFrames call for ``episode_id`` (``Episode.stream()`` is the usual way)."""
+    def stream_frames(
+        self, episode_id: str, take_index, *, timeout: float | None = None, address: str | None = None
+    ) -> FrameStream:
+        """A StreamFrames call for ``episode_id``, on the replica that opened it or
+        ``address`` (``Episode.stream()`` is the usual way)."""
+        stub = self._replica(self._home(episode_id) if address is None else address).stub
 
         def open_call(requests):
-            return self._stub.StreamFrames(requests, timeout=timeout, metadata=self._metadata)
+            return stub.StreamFrames(requests, timeout=timeout, metadata=self._metadata)
 
         return FrameStream(open_call, episode_id, take_index)
 
@@ -281,18 +420,26 @@ class Client:
     ) -> BatchStream:
         """A StepBatch call: one stream for stepping many episodes, one message per
         step (see ``BatchStream``). ``timeout`` bounds the whole stream (None: no
-        deadline), ``reply_timeout`` each step's wait for its reply."""
+        deadline), ``reply_timeout`` each step's wait for its reply.
+
+        With several addresses the stream goes to the replica that opened the latest
+        OpenEpisodes or OpenEpisode of this client (the preferred one before any), and
+        an entry for an episode on another replica fails with NOT_FOUND: episodes
+        stepped together should be opened together, with one ``open_episodes``."""
+        with self._homes_lock:
+            stub = self._replicas[self._last_opened].stub
 
         def open_call(requests):
-            return self._stub.StepBatch(requests, timeout=timeout, metadata=self._metadata)
+            return stub.StepBatch(requests, timeout=timeout, metadata=self._metadata)
 
         return BatchStream(open_call, reply_timeout=reply_timeout)
 
     def close(self) -> None:
-        """Closes the channel; streams still open are cancelled."""
+        """Closes the channels; streams still open are cancelled."""
         if not self._closed:
             self._closed = True
-            self._channel.close()
+            for replica in self._replicas.values():
+                replica.channel.close()
 
     def __enter__(self) -> Client:
         return self
@@ -302,14 +449,16 @@ class Client:
 
 
 class Episode:
-    """An open episode: its id and plan, and the calls that name it.
+    """An open episode: its id and plan, and the calls that name it, all made to
+    ``address``, the replica that opened it.
 
     Frame indices start at 1 (the opening image is frame 0) and are handed out by
     the episode, so ``push`` and ``stream()`` can be mixed."""
 
-    def __init__(self, client: Client, response: pb.OpenEpisodeResponse):
+    def __init__(self, client: Client, response: pb.OpenEpisodeResponse, *, address: str | None = None):
         self.client = client
         self.response = response
+        self.address = client.address if address is None else address
         self._next_index = 1
         self._index_lock = threading.Lock()
         self._stream: FrameStream | None = None
@@ -371,7 +520,7 @@ class Episode:
         """The episode's frame stream, opened on first use (and again after one
         ended with an error)."""
         if self._stream is None or self._stream.failure is not None:
-            self._stream = self.client.stream_frames(self.id, self._take_index, timeout=timeout)
+            self._stream = self.client.stream_frames(self.id, self._take_index, timeout=timeout, address=self.address)
         return self._stream
 
     def push(
@@ -384,10 +533,10 @@ class Episode:
         """Sends frames (each a list of detections) in one unary call; the last one
         is a decision frame unless ``decision_last`` is False."""
         messages = self.make_frames(frames, decision_last=decision_last)
-        return self.client.push_frames(self.id, messages, timeout=timeout)
+        return self.client.push_frames(self.id, messages, timeout=timeout, address=self.address)
 
     def get(self, *, include_trace: bool = False, timeout: Timeout = CLIENT_TIMEOUT) -> pb.GetEpisodeResponse:
-        return self.client.get_episode(self.id, include_trace=include_trace, timeout=timeout)
+        return self.client.get_episode(self.id, include_trace=include_trace, timeout=timeout, address=self.address)
 
     def close(self, *, timeout: Timeout = CLIENT_TIMEOUT) -> pb.EpisodeSummary:
         """Ends the stream (if any) and closes the episode; returns its summary.
@@ -398,7 +547,7 @@ class Episode:
                 # The episode is closed next either way.
                 with contextlib.suppress(T2RewardError):
                     stream.close()
-            self._summary = self.client.close_episode(self.id, timeout=timeout)
+            self._summary = self.client.close_episode(self.id, timeout=timeout, address=self.address)
         return self._summary
 
     def __enter__(self) -> Episode:
