@@ -142,7 +142,7 @@ def env_image_size(env: gymnasium.Env) -> tuple[int, int]:
     camera = getattr(env.unwrapped, "camera", None)
     if camera is not None and hasattr(camera, "width") and hasattr(camera, "height"):
         return int(camera.width), int(camera.height)
-    image = env.render()
+    image: np.ndarray | list[np.ndarray] | None = env.render()
     if image is None:
         raise ValueError("the env has no camera and renders no image: give image_size=(width, height)")
     return convert.image_size(np.asarray(image))

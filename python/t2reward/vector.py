@@ -460,7 +460,7 @@ class T2RewardVectorEnv(gymnasium.vector.VectorWrapper):
         if not indices:
             return infos
         base: Any = self.env.unwrapped  # SyncVectorEnv, AsyncVectorEnv: get_attr
-        images = self.env.render()
+        images: Sequence[np.ndarray] | None = self.env.render()
         if images is None:
             raise ValueError("the sub-envs render nothing: make them with render_mode='rgb_array'")
         tasks = [self.task] * self.num_envs if self.task is not None else base.get_attr("task")
