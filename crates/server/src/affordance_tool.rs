@@ -254,13 +254,11 @@ mod tests {
         path
     }
 
-    fn temp_dir(name: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!(
-            "t2reward-affordance-tool-{name}-{}",
-            std::process::id()
-        ));
-        std::fs::create_dir_all(&dir).unwrap();
-        dir
+    fn temp_dir(name: &str) -> tempfile::TempDir {
+        tempfile::Builder::new()
+            .prefix(&format!("t2reward-affordance-tool-{name}-"))
+            .tempdir()
+            .unwrap()
     }
 
     const INSIDE: &str = "def satisfied(boxes):\n    bowl = boxes[\"red bowl\"]\n    return shrink(bowl, 0.2 * bowl.width, 0.2 * bowl.height)\n";
@@ -268,7 +266,8 @@ mod tests {
     #[test]
     fn check_says_ok_or_where_the_error_is() {
         let dir = temp_dir("check");
-        let good = file(&dir, "good.py", INSIDE);
+        let dir = dir.path();
+        let good = file(dir, "good.py", INSIDE);
         let args = CheckArgs {
             file: good,
             labels: "red cube, red bowl".into(),
@@ -276,7 +275,7 @@ mod tests {
         };
         assert_eq!(check(&args).unwrap(), "ok\n");
 
-        let bad = file(&dir, "bad.py", &INSIDE.replace("red bowl", "blue bowl"));
+        let bad = file(dir, "bad.py", &INSIDE.replace("red bowl", "blue bowl"));
         let args = CheckArgs {
             file: bad.clone(),
             labels: "red cube,red bowl".into(),
@@ -291,7 +290,7 @@ mod tests {
 
         // Two mistakes on two lines: a loop, and an augmented assignment.
         let sloppy = file(
-            &dir,
+            dir,
             "sloppy.py",
             "def satisfied(boxes):\n    for b in boxes:\n        pass\n    \
              return boxes[\"red bowl\"]\n\ndef unsatisfied(boxes):\n    \
@@ -332,9 +331,10 @@ mod tests {
     #[test]
     fn eval_prints_regions_and_distances() {
         let dir = temp_dir("eval");
-        let program = file(&dir, "inside.py", INSIDE);
+        let dir = dir.path();
+        let program = file(dir, "inside.py", INSIDE);
         let boxes = file(
-            &dir,
+            dir,
             "boxes.json",
             r#"{"red cube": [440, 280, 460, 300], "red bowl": [400, 250, 500, 330]}"#,
         );

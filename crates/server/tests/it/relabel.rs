@@ -73,7 +73,7 @@ fn output_lines(path: &Path) -> Vec<Value> {
 #[tokio::test]
 async fn offline_rewards_are_the_streamed_ones() {
     let dir = tempdir("same");
-    let (input, output) = (dir.join("in.jsonl"), dir.join("out.jsonl"));
+    let (input, output) = (dir.path().join("in.jsonl"), dir.path().join("out.jsonl"));
     write_lines(&input, &[episode_line("a", Some(11), 60).to_string()]);
     let run = relabel(&input, &output, &[]);
     assert!(
@@ -118,14 +118,14 @@ async fn offline_rewards_are_the_streamed_ones() {
 #[test]
 fn runs_are_deterministic_whatever_the_parallelism() {
     let dir = tempdir("deterministic");
-    let input = dir.join("in.jsonl");
+    let input = dir.path().join("in.jsonl");
     // No seed given: each line's comes from --seed and its line number.
     let lines: Vec<String> = (0..6)
         .map(|i| episode_line(&format!("e{i}"), None, 30).to_string())
         .collect();
     write_lines(&input, &lines);
-    let one = dir.join("one.jsonl");
-    let two = dir.join("two.jsonl");
+    let one = dir.path().join("one.jsonl");
+    let two = dir.path().join("two.jsonl");
     for (out, jobs) in [(&one, "1"), (&two, "2")] {
         let run = relabel(&input, out, &["--jobs", jobs, "--seed", "100"]);
         assert!(
@@ -145,7 +145,7 @@ fn runs_are_deterministic_whatever_the_parallelism() {
 #[test]
 fn a_bad_line_stops_the_run_or_is_skipped_with_its_line_number() {
     let dir = tempdir("bad");
-    let input = dir.join("in.jsonl");
+    let input = dir.path().join("in.jsonl");
     let mut swapped = episode_line("swapped", Some(1), 10);
     swapped["frames"][3]["detections"][0]["box"] = json!([5, 5, 1, 1]);
     write_lines(
@@ -157,7 +157,7 @@ fn a_bad_line_stops_the_run_or_is_skipped_with_its_line_number() {
             episode_line("after", Some(1), 10).to_string(),
         ],
     );
-    let failed = dir.join("failed.jsonl");
+    let failed = dir.path().join("failed.jsonl");
     let run = relabel(&input, &failed, &[]);
     assert_eq!(run.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&run.stderr);
@@ -169,7 +169,7 @@ fn a_bad_line_stops_the_run_or_is_skipped_with_its_line_number() {
     assert_eq!(written.len(), 1, "only the lines before the bad one");
     assert_eq!(written[0]["id"], "good");
 
-    let skipped = dir.join("skipped.jsonl");
+    let skipped = dir.path().join("skipped.jsonl");
     let run = relabel(&input, &skipped, &["--on-error", "skip"]);
     assert!(
         run.status.success(),
@@ -207,17 +207,17 @@ fn a_bad_line_stops_the_run_or_is_skipped_with_its_line_number() {
 #[test]
 fn a_run_cut_short_resumes_after_its_last_complete_line() {
     let dir = tempdir("resume");
-    let input = dir.join("in.jsonl");
+    let input = dir.path().join("in.jsonl");
     let lines: Vec<String> = (0..4)
         .map(|i| episode_line(&format!("e{i}"), Some(i), 20).to_string())
         .collect();
     write_lines(&input, &lines);
-    let full = dir.join("full.jsonl");
+    let full = dir.path().join("full.jsonl");
     assert!(relabel(&input, &full, &[]).status.success());
     let whole = std::fs::read_to_string(&full).unwrap();
 
     // As a crash would leave it: two lines, then half of the third.
-    let cut = dir.join("cut.jsonl");
+    let cut = dir.path().join("cut.jsonl");
     let ends: Vec<usize> = whole.match_indices('\n').map(|(i, _)| i + 1).collect();
     std::fs::write(&cut, &whole[..ends[1] + (ends[2] - ends[1]) / 2]).unwrap();
     let run = relabel(&input, &cut, &["--resume"]);
@@ -234,25 +234,11 @@ fn a_run_cut_short_resumes_after_its_last_complete_line() {
     assert_eq!(std::fs::read_to_string(&cut).unwrap(), whole);
 }
 
-/// A fresh directory for one test's files, removed when the test ends.
-struct TempDir(std::path::PathBuf);
-
-impl std::ops::Deref for TempDir {
-    type Target = std::path::Path;
-    fn deref(&self) -> &std::path::Path {
-        &self.0
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-fn tempdir(name: &str) -> TempDir {
-    let dir = std::env::temp_dir().join(format!("t2reward-relabel-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    TempDir(dir)
+/// A fresh directory for one test's files, removed when the test ends (also when it
+/// fails).
+fn tempdir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("t2reward-relabel-{name}-"))
+        .tempdir()
+        .unwrap()
 }

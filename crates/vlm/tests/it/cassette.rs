@@ -12,18 +12,20 @@ use t2reward_vlm::error::ErrorKind;
 use t2reward_vlm::planner::SetupOutcome;
 use t2reward_vlm::stage::Stage;
 
-fn cassette_path(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("t2reward-vlm-cassette-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(name);
-    let _ = std::fs::remove_file(&path);
-    path
+/// A new cassette `name`, in a directory removed when the guard drops.
+fn cassette_path(name: &str) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::Builder::new()
+        .prefix("t2reward-vlm-cassette-")
+        .tempdir()
+        .unwrap();
+    let path = dir.path().join(name);
+    (dir, path)
 }
 
-/// Records the scene's setup over a fake VLM into a new cassette `name`: its path,
-/// the fake and the setup's outcome.
-async fn record(name: &str) -> (PathBuf, FakeVlm, SetupOutcome) {
-    let path = cassette_path(name);
+/// Records the scene's setup over a fake VLM into a new cassette `name`: its
+/// directory's guard, its path, the fake and the setup's outcome.
+async fn record(name: &str) -> (tempfile::TempDir, PathBuf, FakeVlm, SetupOutcome) {
+    let (dir, path) = cassette_path(name);
     let vlm = FakeVlm::start().await;
     let recorded = common::openai_planner_with(&vlm.openai_url(), |c| {
         c.cassette = Some(path.clone());
@@ -32,7 +34,7 @@ async fn record(name: &str) -> (PathBuf, FakeVlm, SetupOutcome) {
     .plan(&scene::request())
     .await
     .unwrap();
-    (path, vlm, recorded)
+    (dir, path, vlm, recorded)
 }
 
 /// The config that replays the cassette at `path`.
@@ -46,7 +48,7 @@ fn replay(path: PathBuf) -> VlmConfig {
 
 #[tokio::test]
 async fn record_then_replay_gives_the_same_plan_without_http() {
-    let (path, vlm, recorded) = record("record-replay.jsonl").await;
+    let (_dir, path, vlm, recorded) = record("record-replay.jsonl").await;
     assert_eq!(recorded.report.backend, "record");
     let lines = std::fs::read_to_string(&path).unwrap().lines().count();
     assert_eq!(lines, 12);
@@ -67,7 +69,7 @@ async fn record_then_replay_gives_the_same_plan_without_http() {
 
 #[tokio::test]
 async fn replay_miss_names_the_stage_and_fingerprint() {
-    let (path, _vlm, _) = record("miss.jsonl").await;
+    let (_dir, path, _vlm, _) = record("miss.jsonl").await;
     let planner = replay(path).build_planner_with_key(None).unwrap();
     let mut request = scene::request();
     request.task = "Stack the blocks in the order red, green, blue".into();
