@@ -416,18 +416,26 @@ class Client:
         return FrameStream(open_call, episode_id, take_index)
 
     def step_batch(
-        self, *, timeout: float | None = None, reply_timeout: float | None = DEFAULT_REPLY_TIMEOUT
+        self,
+        *,
+        timeout: float | None = None,
+        reply_timeout: float | None = DEFAULT_REPLY_TIMEOUT,
+        address: str | None = None,
     ) -> BatchStream:
         """A StepBatch call: one stream for stepping many episodes, one message per
         step (see ``BatchStream``). ``timeout`` bounds the whole stream (None: no
         deadline), ``reply_timeout`` each step's wait for its reply.
 
-        With several addresses the stream goes to the replica that opened the latest
-        OpenEpisodes or OpenEpisode of this client (the preferred one before any), and
-        an entry for an episode on another replica fails with NOT_FOUND: episodes
-        stepped together should be opened together, with one ``open_episodes``."""
-        with self._homes_lock:
-            stub = self._replicas[self._last_opened].stub
+        With several addresses the stream goes to ``address``, else to the replica
+        that opened the latest OpenEpisodes or OpenEpisode of this client (the
+        preferred one before any), and an entry for an episode on another replica
+        fails with NOT_FOUND: episodes stepped together should be opened together,
+        with one ``open_episodes``, or stepped on one stream per ``Episode.address``
+        (as ``t2reward.vector`` does)."""
+        if address is None:
+            with self._homes_lock:
+                address = self._last_opened
+        stub = self._replica(address).stub
 
         def open_call(requests):
             return stub.StepBatch(requests, timeout=timeout, metadata=self._metadata)

@@ -25,7 +25,7 @@ import gymnasium
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from .batch_stream import BatchStream
+from .batch_stream import BatchStream, StepResult
 from .client import CLIENT_TIMEOUT, Client, Episode, Timeout, open_request
 from .errors import InternalError, T2RewardError
 from .gym import ADDRESS_VARIABLE
@@ -69,7 +69,9 @@ class EpisodeVector:
     """The service side of a vector of ``num_envs`` sub-envs: one episode per sub-env
     (``episodes[i]``, None while it has none), one ``BatchStream`` for all, and the
     label indices of each episode's plan (frames name plan objects by
-    ``label_index``). Connections are made on first use.
+    ``label_index``). Connections are made on first use. ``address`` may list
+    several replicas (``Client``, with ``key``): the episodes then open on the replica
+    the key prefers, and a step sends one message to each replica holding episodes.
 
     ``open`` opens episodes with one OpenEpisodes call, ``step`` sends one StepBatch
     message (more only past ``max_frames_per_message`` frames), ``finish`` closes
@@ -81,8 +83,9 @@ class EpisodeVector:
     def __init__(
         self,
         num_envs: int,
-        address: str | None = None,
+        address: str | Sequence[str] | None = None,
         *,
+        key: str | None = None,
         token: str | None = None,
         root_certificates: bytes | str | Path | None = None,
         tls: bool = False,
@@ -106,7 +109,12 @@ class EpisodeVector:
             raise ValueError("max_frames_per_message must be at least 1")
         self.num_envs = num_envs
         self.address = address
-        self._client_options: dict[str, Any] = {"token": token, "root_certificates": root_certificates, "tls": tls}
+        self._client_options: dict[str, Any] = {
+            "key": key,
+            "token": token,
+            "root_certificates": root_certificates,
+            "tls": tls,
+        }
         self._vlm_backend = vlm_backend
         self._labels = dict(labels or {})
         self._open_timeout = open_timeout
@@ -116,7 +124,8 @@ class EpisodeVector:
         self._seed = seed
         self._filter_options = filter_options
         self._client: Client | None = None
-        self._stream: BatchStream | None = None
+        self._streams: dict[str, BatchStream] = {}
+        self._latest_address: str | None = None
         self.episodes: list[Episode | None] = [None] * num_envs
         self.episodes_opened = [0] * num_envs
         """Per sub-env, the episodes opened for it so far."""
@@ -133,10 +142,22 @@ class EpisodeVector:
 
     @property
     def stream(self) -> BatchStream:
-        """The StepBatch stream, opened on first use and again after one failed."""
-        if self._stream is None or self._stream.closed:
-            self._stream = self.client.step_batch(reply_timeout=self._reward_timeout)
-        return self._stream
+        """The StepBatch stream to the replica that opened the latest episodes (the
+        only replica with one address), opened on first use and again after one
+        failed."""
+        return self.stream_to(self._latest_address or self.client.address)
+
+    def stream_to(self, address: str) -> BatchStream:
+        """The StepBatch stream to one replica. With several replicas the sub-envs'
+        episodes may live on two at once: after a replica began draining, episodes
+        reopened since are on the next one while the others carry on where they
+        were, so each replica gets its own stream."""
+        stream = self._streams.get(address)
+        if stream is None or stream.closed:
+            stream = self._streams[address] = self.client.step_batch(
+                reply_timeout=self._reward_timeout, address=address
+            )
+        return stream
 
     def subgoals(self, env_index: int) -> list[str]:
         episode = self.episodes[env_index]
@@ -192,6 +213,7 @@ class EpisodeVector:
             info: dict[str, Any] = {}
             if isinstance(result, Episode):
                 self.episodes[i] = result
+                self._latest_address = result.address
                 h0 = [1.0 if s.initially_satisfied else 0.0 for s in result.plan.subgoals]
                 self._h_hat[i] = h0
                 info.update(h_hat=list(h0), episode_id=result.id, subgoals=list(result.subgoals))
@@ -272,15 +294,26 @@ class EpisodeVector:
             for frame in episode.make_frames(env_frames, by_label_index=True):
                 entries.append(pb.EpisodeFrame(episode_id=episode.id, frame=frame))
             spans[i] = (start, len(entries))
-        results = []
-        for start in range(0, len(entries), self.max_frames_per_message):
-            results.extend(self.stream.step(entries[start : start + self.max_frames_per_message]))
-            self.messages_sent += 1
+        # One message per replica holding episodes (one, unless a replica is draining),
+        # split further only past max_frames_per_message.
+        by_replica: dict[str, list[int]] = {}
+        for i, (start, end) in spans.items():
+            episode = self.episodes[i]
+            assert episode is not None
+            by_replica.setdefault(episode.address, []).extend(range(start, end))
+        results: list[StepResult | None] = [None] * len(entries)
+        for address, positions in by_replica.items():
+            for first in range(0, len(positions), self.max_frames_per_message):
+                chunk = positions[first : first + self.max_frames_per_message]
+                answered = self.stream_to(address).step([entries[k] for k in chunk])
+                self.messages_sent += 1
+                for k, result in zip(chunk, answered):
+                    results[k] = result
         for i, (start, end) in spans.items():
             episode = self.episodes[i]
             assert episode is not None
             info: dict[str, Any] = {"episode_id": episode.id}
-            mine = results[start:end]
+            mine = [r for r in results[start:end] if r is not None]
             error = next((r.error for r in mine if r.error is not None), None)
             update = mine[-1].update
             if error is None and update is None:
@@ -304,8 +337,8 @@ class EpisodeVector:
                 if episode is not None:
                     with contextlib.suppress(T2RewardError):
                         episode.close()
-            if self._stream is not None:
-                stream, self._stream = self._stream, None
+            streams, self._streams = self._streams, {}
+            for stream in streams.values():
                 with contextlib.suppress(T2RewardError):
                     stream.close()
         finally:
@@ -347,7 +380,7 @@ class T2RewardVecEnv(VecEnvWrapper):
 
     ``service`` is an ``EpisodeVector`` (a subclass that opens episodes its own way)
     to use instead of one built from the options.
-    ``address`` defaults to T2REWARD_ADDRESS; ``seed`` is the filter seed (see
+    ``address`` (one, or several replicas) defaults to T2REWARD_ADDRESS; ``seed`` is the filter seed (see
     ``FilterSeed``: one per sub-env makes sub-env i's rewards those of
     ``T2RewardWrapper(..., seed=seed[i])``); other keyword options are FilterSettings
     fields. ``on_error`` is what a failed entry does (see ``ON_ERROR``).
@@ -357,7 +390,7 @@ class T2RewardVecEnv(VecEnvWrapper):
     def __init__(
         self,
         venv: VecEnv,
-        address: str | None = None,
+        address: str | Sequence[str] | None = None,
         *,
         task: str | None = None,
         service: EpisodeVector | None = None,
@@ -439,7 +472,7 @@ class T2RewardVectorEnv(gymnasium.vector.VectorWrapper):
     def __init__(
         self,
         env: gymnasium.vector.VectorEnv,
-        address: str | None = None,
+        address: str | Sequence[str] | None = None,
         *,
         task: str | None = None,
         **options: Any,

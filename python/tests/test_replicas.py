@@ -398,3 +398,41 @@ def test_every_replica_unreachable_raises_unavailable():
             open_one(client)
         with pytest.raises(t2reward.Unavailable):
             client.wait_for_ready(timeout=0.2)
+
+
+@requires_server
+def test_a_vector_steps_episodes_on_a_draining_replica_and_on_the_next_together(tmp_path):
+    from t2reward.vector import EpisodeVector
+
+    env = clean_environment({"T2REWARD_SHUTDOWN__GRACE_PERIOD": "60s", "T2REWARD_SHUTDOWN__DRAIN_TIMEOUT": "60s"})
+    with contextlib.ExitStack() as stack:
+        servers = start(2, stack, tmp_path, env=env)
+        stack.callback(lambda: [s.process.kill() for s in servers])
+        addresses = addresses_of(servers)
+        key = key_preferring(servers[0].grpc_addr, addresses)
+        vector = EpisodeVector(2, addresses, key=key, vlm_backend="rules")
+        stack.callback(vector.close)
+        vector.open([0, 1], [IMAGE, IMAGE], [TASK, TASK], [DETECTIONS, DETECTIONS])
+        assert [e.address for e in vector.episodes if e] == [servers[0].grpc_addr] * 2
+        outcomes = vector.step([one_frame(), one_frame()])
+        assert [o.error for o in outcomes if o] == [None, None] and vector.messages_sent == 1
+
+        servers[0].process.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + 10
+        while servers[0].health().returncode == 0:
+            assert time.monotonic() < deadline, "the replica did not start draining"
+            time.sleep(0.1)
+        # Sub-env 1's episode ends and its next one opens on the second replica, while
+        # sub-env 0's carries on on the draining one.
+        vector.finish([1])
+        vector.open([1], [IMAGE], [TASK], [DETECTIONS])
+        kept, moved = vector.episodes
+        assert kept is not None and moved is not None
+        assert holders(kept.id, addresses) == [servers[0].grpc_addr]
+        assert holders(moved.id, addresses) == [servers[1].grpc_addr]
+
+        outcomes = vector.step([one_frame(), one_frame()])
+        assert [o.error for o in outcomes if o] == [None, None]
+        # One message to each replica: an entry sent to the other would be NOT_FOUND.
+        assert vector.messages_sent == 3
+        assert kept.get().counters.decisions == 2 and moved.get().counters.decisions == 1
