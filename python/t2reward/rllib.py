@@ -19,7 +19,7 @@ import argparse
 import math
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -49,10 +49,11 @@ the finished episodes, by the scene's ground truth."""
 def make_vector_env(config: dict[str, Any]) -> gymnasium.vector.VectorEnv:
     """The env of one env runner: ``config["num_envs"]`` scenes ``config["env"]`` in a
     ``SyncVectorEnv``, their rewards from the service at ``config["address"]``
-    (``T2RewardVectorEnv``). Optional keys: ``render_size`` (width, height),
-    ``motion_frames``, ``settle_frames`` and ``max_episode_steps`` of the scenes, and
-    ``vlm_backend`` (default ``"rules"``). Called by RLlib in the runner's process, so
-    the connection is that process's own."""
+    (``T2RewardVectorEnv``; a list of addresses is the replicas of one service).
+    Optional keys: ``render_size`` (width, height), ``motion_frames``,
+    ``settle_frames`` and ``max_episode_steps`` of the scenes, and ``vlm_backend``
+    (default ``"rules"``). Called by RLlib in the runner's process, so the connection
+    is that process's own."""
     import torch
 
     from .vector import T2RewardVectorEnv
@@ -101,7 +102,7 @@ def log_episode_end(*, episode: Any, env_runner: Any, metrics_logger: Any, **_: 
 
 
 def ppo_config(
-    address: str,
+    address: str | Sequence[str],
     env_id: str = "PlaceSameColor-v0",
     *,
     env_runners: int = 2,
@@ -124,7 +125,7 @@ def ppo_config(
     register()
     env_config = {
         "env": env_id,
-        "address": address,
+        "address": address if isinstance(address, str) else list(address),
         "render_size": list(render_size),
         "vlm_backend": vlm_backend,
         **(scene_options or {}),
@@ -195,7 +196,11 @@ def _size(text: str) -> tuple[int, int]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m t2reward.rllib", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--address", default=None, help=f"the service, host:port (default ${ADDRESS_VARIABLE})")
+    parser.add_argument(
+        "--address",
+        default=None,
+        help=f"the service, host:port, or its replicas' comma-separated (default ${ADDRESS_VARIABLE})",
+    )
     parser.add_argument("--env", default="PlaceSameColor-v0", choices=sorted(envs.SCENES))
     parser.add_argument("--iterations", type=int, default=10, help="training iterations")
     parser.add_argument("--env-runners", type=int, default=2, help="env runner processes")
@@ -211,9 +216,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
 
-    address = args.address or os.environ.get(ADDRESS_VARIABLE)
-    if not address:
+    given = args.address or os.environ.get(ADDRESS_VARIABLE) or ""
+    addresses = [a.strip() for a in given.split(",") if a.strip()]
+    if not addresses:
         parser.error(f"no service address: pass --address or set {ADDRESS_VARIABLE}")
+    # Several replicas: each runner's client keeps its episodes on the replica its own
+    # key (hostname and pid) prefers, so the runners spread over them.
+    address: str | list[str] = addresses[0] if len(addresses) == 1 else addresses
     if args.env_runners > args.num_cpus:
         parser.error(f"{args.env_runners} env runners need --num-cpus {args.env_runners} or more")
 
