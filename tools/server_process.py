@@ -60,7 +60,8 @@ class ServerProcess:
     """A running ``t2reward`` server. ``args`` follow the binary's name (default:
     ``serve`` with the offline ``rules`` planner); the address flags are appended, so
     they beat every other configuration layer. ``env`` defaults to
-    :func:`clean_environment`; the log goes to ``log`` (default: a temporary file)."""
+    :func:`clean_environment`; the log goes to ``log`` (default: a temporary file, removed
+    by ``stop`` when the server exits cleanly, kept otherwise)."""
 
     def __init__(
         self,
@@ -80,6 +81,7 @@ class ServerProcess:
             "--metrics-addr",
             self.metrics_addr,
         ]
+        self._owns_log = log is None
         if log is None:
             descriptor, name = tempfile.mkstemp(prefix="t2reward-", suffix=".log")
             os.close(descriptor)
@@ -138,6 +140,9 @@ class ServerProcess:
                 self.process.kill()
                 self.process.wait()
                 raise RuntimeError(f"no exit within {within} s of SIGTERM:\n{self.log_text()}") from None
+        if self._owns_log and self.process.returncode == 0:
+            # Nothing to look into: a log of its own is not left behind in the temp dir.
+            self.log.unlink(missing_ok=True)
         return self.process.returncode
 
     def __enter__(self) -> ServerProcess:
