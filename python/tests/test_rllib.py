@@ -55,10 +55,13 @@ def local_ray(tmp_path_factory, monkeypatch):
     # unless one is given; the algorithm makes an empty log directory in ~/ray_results.
     monkeypatch.setenv("RAY_AUTH_TOKEN", secrets.token_hex(32))
     monkeypatch.setattr(ray_trainable, "DEFAULT_STORAGE_PATH", str(temp_dir / "results"))
+    # RLlib's torch makes its compile cache directory, /tmp/torchinductor_<user>, unless told.
+    inductor = {"TORCHINDUCTOR_CACHE_DIR": str(temp_dir / "inductor")}
+    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", inductor["TORCHINDUCTOR_CACHE_DIR"])
     ray.init(
         num_cpus=2,
         include_dashboard=False,
-        runtime_env={"env_vars": rllib.WORKER_ENV_VARS},
+        runtime_env={"env_vars": {**rllib.WORKER_ENV_VARS, **inductor}},
         _temp_dir=str(temp_dir),
         log_to_driver=False,
     )
