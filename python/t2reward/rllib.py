@@ -28,6 +28,7 @@ import gymnasium  # noqa: E402
 
 from . import envs  # noqa: E402
 from .gym import ADDRESS_VARIABLE  # noqa: E402
+from .train import size_argument  # noqa: E402
 
 ENV_NAME = "t2reward-vector"
 """The name under which ``register`` puts ``make_vector_env`` in Ray's env registry."""
@@ -186,14 +187,6 @@ def summary_line(iteration: int, result: dict[str, Any]) -> str:
     )
 
 
-def _size(text: str) -> tuple[int, int]:
-    width, _, height = text.lower().partition("x")
-    try:
-        return int(width), int(height)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m t2reward.rllib", description=__doc__.split("\n\n")[0])
     parser.add_argument(
@@ -209,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--minibatch", type=int, default=64)
     parser.add_argument("--epochs", type=int, default=4, help="passes over each batch")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--render-size", type=_size, default=(320, 240), help="camera image, WIDTHxHEIGHT")
+    parser.add_argument("--render-size", type=size_argument, default=(320, 240), help="camera image, WIDTHxHEIGHT")
     parser.add_argument("--vlm", default="rules", help="the service's VLM backend for planning")
     parser.add_argument(
         "--num-cpus", type=int, default=2, help="CPUs Ray may schedule; each env runner takes one (default 2)"

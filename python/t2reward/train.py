@@ -110,7 +110,8 @@ def train(
         vec_env.close()
 
 
-def _size(text: str) -> tuple[int, int]:
+def size_argument(text: str) -> tuple[int, int]:
+    """``WIDTHxHEIGHT`` as an argparse type: ``(width, height)``."""
     width, _, height = text.lower().partition("x")
     try:
         return int(width), int(height)
@@ -127,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--env-rewards", action="store_true", help="train on the scene's own rewards instead")
     parser.add_argument("--actors", type=int, default=4, help="environment processes")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--render-size", type=_size, default=(320, 240), help="camera image, WIDTHxHEIGHT")
+    parser.add_argument("--render-size", type=size_argument, default=(320, 240), help="camera image, WIDTHxHEIGHT")
     parser.add_argument("--out", type=Path, default=None, help="save the trained model here")
     parser.add_argument("--no-progress-bar", action="store_true")
     args = parser.parse_args(argv)

@@ -8,6 +8,7 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import multiprocessing  # noqa: E402
+import urllib.request  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402
@@ -53,6 +54,18 @@ def server(tmp_path_factory) -> ServerProcess:
 def server_address(server) -> str:
     """The session server's gRPC address."""
     return server.grpc_addr
+
+
+def metrics(server) -> dict[str, float]:
+    """The server's Prometheus samples, by name with labels."""
+    with urllib.request.urlopen(f"http://{server.metrics_addr}/metrics", timeout=5) as response:
+        text = response.read().decode()
+    samples = {}
+    for line in text.splitlines():
+        if line and not line.startswith("#"):
+            name, value = line.rsplit(" ", 1)
+            samples[name] = float(value)
+    return samples
 
 
 def pytest_report_header(config):

@@ -134,6 +134,24 @@ def start(count: int, stack: contextlib.ExitStack, logs: Path, **options) -> lis
     return servers
 
 
+def start_drainable(count: int, stack: contextlib.ExitStack, logs: Path) -> list[ServerProcess]:
+    """``count`` servers whose drain lasts a minute once begun (``drain``): refusing new
+    episodes, serving their own. Killed when ``stack`` closes rather than waited for."""
+    env = clean_environment({"T2REWARD_SHUTDOWN__GRACE_PERIOD": "60s", "T2REWARD_SHUTDOWN__DRAIN_TIMEOUT": "60s"})
+    servers = start(count, stack, logs, env=env)
+    stack.callback(lambda: [s.process.kill() for s in servers])
+    return servers
+
+
+def drain(server: ServerProcess) -> None:
+    """SIGTERM, then waits until its health says it is draining."""
+    server.process.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + 10
+    while server.health().returncode == 0:
+        assert time.monotonic() < deadline, "the replica did not start draining"
+        time.sleep(0.1)
+
+
 @pytest.fixture(scope="module")
 def replica_set(tmp_path_factory) -> Iterator[list[ServerProcess]]:
     """Three replicas shared by the tests that leave them running."""
@@ -334,22 +352,13 @@ def test_after_a_replica_stops_new_episodes_open_on_the_next_and_stay_there(fres
 
 @requires_server
 def test_a_draining_replica_sends_new_episodes_on_and_keeps_its_own(tmp_path):
-    # A grace period keeps the first replica draining (refusing new episodes, serving
-    # its own) for the whole test.
-    env = clean_environment({"T2REWARD_SHUTDOWN__GRACE_PERIOD": "60s", "T2REWARD_SHUTDOWN__DRAIN_TIMEOUT": "60s"})
     with contextlib.ExitStack() as stack:
-        servers = start(2, stack, tmp_path, env=env)
-        # Cut the drain short at the end rather than wait it out.
-        stack.callback(lambda: [s.process.kill() for s in servers])
+        servers = start_drainable(2, stack, tmp_path)
         addresses = addresses_of(servers)
         key = key_preferring(servers[0].grpc_addr, addresses)
         with t2reward.Client(addresses, key=key, timeout=10.0) as client:
             kept = open_one(client)
-            servers[0].process.send_signal(signal.SIGTERM)
-            deadline = time.monotonic() + 10
-            while servers[0].health().returncode == 0:
-                assert time.monotonic() < deadline, "the replica did not start draining"
-                time.sleep(0.1)
+            drain(servers[0])
 
             episode = open_one(client)
             assert episode.address == servers[1].grpc_addr
@@ -404,10 +413,8 @@ def test_every_replica_unreachable_raises_unavailable():
 def test_a_vector_steps_episodes_on_a_draining_replica_and_on_the_next_together(tmp_path):
     from t2reward.vector import EpisodeVector
 
-    env = clean_environment({"T2REWARD_SHUTDOWN__GRACE_PERIOD": "60s", "T2REWARD_SHUTDOWN__DRAIN_TIMEOUT": "60s"})
     with contextlib.ExitStack() as stack:
-        servers = start(2, stack, tmp_path, env=env)
-        stack.callback(lambda: [s.process.kill() for s in servers])
+        servers = start_drainable(2, stack, tmp_path)
         addresses = addresses_of(servers)
         key = key_preferring(servers[0].grpc_addr, addresses)
         vector = EpisodeVector(2, addresses, key=key, vlm_backend="rules")
@@ -417,11 +424,7 @@ def test_a_vector_steps_episodes_on_a_draining_replica_and_on_the_next_together(
         outcomes = vector.step([one_frame(), one_frame()])
         assert [o.error for o in outcomes if o] == [None, None] and vector.messages_sent == 1
 
-        servers[0].process.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + 10
-        while servers[0].health().returncode == 0:
-            assert time.monotonic() < deadline, "the replica did not start draining"
-            time.sleep(0.1)
+        drain(servers[0])
         # Sub-env 1's episode ends and its next one opens on the second replica, while
         # sub-env 0's carries on on the draining one.
         vector.finish([1])

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 import secrets
-import urllib.request
 
 import pytest
 import ray
@@ -14,7 +13,7 @@ import ray.tune.trainable.trainable as ray_trainable
 
 from t2reward import rllib
 
-from .conftest import requires_server
+from .conftest import metrics, requires_server
 
 pytestmark = requires_server
 
@@ -24,18 +23,6 @@ STEP_LIMIT = 4
 """Short episodes, so that each small iteration finishes several."""
 TRAIN_BATCH = 32
 ITERATIONS = 2
-
-
-def metrics(server) -> dict[str, float]:
-    """The server's Prometheus samples, by name with labels."""
-    with urllib.request.urlopen(f"http://{server.metrics_addr}/metrics", timeout=5) as response:
-        text = response.read().decode()
-    samples = {}
-    for line in text.splitlines():
-        if line and not line.startswith("#"):
-            name, value = line.rsplit(" ", 1)
-            samples[name] = float(value)
-    return samples
 
 
 def moved(before: dict[str, float], after: dict[str, float], prefix: str) -> float:

@@ -5,7 +5,6 @@ deadline, the in-process recording service)."""
 from __future__ import annotations
 
 import functools
-import urllib.request
 
 import gymnasium
 import numpy as np
@@ -20,7 +19,7 @@ from t2reward.gym import T2RewardWrapper
 from t2reward.v1 import reward_pb2 as pb
 from t2reward.vector import T2RewardVecEnv, T2RewardVectorEnv
 
-from .conftest import requires_server
+from .conftest import metrics, requires_server
 from .recording_service import RecordingRewardService, start
 
 SMALL = (160, 120)
@@ -41,18 +40,6 @@ make_scene = functools.partial(
 subprocess)."""
 
 SERVICE = {"vlm_backend": "rules"}
-
-
-def metrics(server) -> dict[str, float]:
-    """The server's Prometheus samples, by name with labels."""
-    with urllib.request.urlopen(f"http://{server.metrics_addr}/metrics", timeout=5) as response:
-        text = response.read().decode()
-    samples = {}
-    for line in text.splitlines():
-        if line and not line.startswith("#"):
-            name, value = line.rsplit(" ", 1)
-            samples[name] = float(value)
-    return samples
 
 
 def calls(samples: dict[str, float], method: str) -> float:
