@@ -5,6 +5,7 @@ closed on the service, and the returns RLlib reports are the service's."""
 from __future__ import annotations
 
 import math
+import os
 import secrets
 
 import pytest
@@ -42,8 +43,9 @@ def local_ray(tmp_path_factory, monkeypatch):
     # unless one is given; the algorithm makes an empty log directory in ~/ray_results.
     monkeypatch.setenv("RAY_AUTH_TOKEN", secrets.token_hex(32))
     monkeypatch.setattr(ray_trainable, "DEFAULT_STORAGE_PATH", str(temp_dir / "results"))
-    # RLlib's torch makes its compile cache directory, /tmp/torchinductor_<user>, unless told.
-    inductor = {"TORCHINDUCTOR_CACHE_DIR": str(temp_dir / "inductor")}
+    # Ray's workers get the environment of runtime_env, not the driver's: torch's compile
+    # cache directory (tools/pytest_plugin.py sets it; else one here) goes to them too.
+    inductor = {"TORCHINDUCTOR_CACHE_DIR": os.environ.get("TORCHINDUCTOR_CACHE_DIR", str(temp_dir / "inductor"))}
     monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", inductor["TORCHINDUCTOR_CACHE_DIR"])
     ray.init(
         num_cpus=2,
